@@ -110,16 +110,9 @@ def _replay(model, results, directory: str) -> None:
             p = d / f"line{r.line}.json"
             p.write_text(json.dumps(r.trace.to_json(), indent=1), encoding="utf-8")
             paths.append(p)
-    try:
-        import movemo.replay as replay_mod  # noqa: F401  (written by another module's owner)
-    except ImportError:
-        click.echo(f"traces written to {d}; replay is unavailable (movemo.replay is not installed)", err=True)
-        return
-    fn = getattr(replay_mod, "replay_traces", None)
-    if fn is None:
-        click.echo(f"traces written to {d}; movemo.replay has no replay_traces(model, paths, directory)", err=True)
-        return
-    fn(model, paths, d)
+    from movemo.replay import replay_traces
+
+    replay_traces(model, paths, d)
 
 
 @click.command()

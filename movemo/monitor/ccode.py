@@ -48,7 +48,7 @@ from movemo.lang.model import Model
 from movemo.monitor.compile import ModelLayout, signal_columns_used
 
 __all__ = ["CCode", "CCompileError", "CKernel", "c_source", "load_kernel", "find_compiler",
-           "cache_dir", "CFLAGS"]
+           "cache_dir", "prune_cache", "CFLAGS"]
 
 #: IEEE double exactly: no FMA contraction, no fast-math (so vector instructions,
 #: where the compiler uses them, compute the same correctly rounded operations); libm
@@ -454,12 +454,55 @@ def load_kernel(source: str) -> CKernel:
             return _LOADED[digest]
         so = cache_dir() / f"monitor-{digest}.so"
         try:
-            if not so.exists():
-                _build(cc, flags, source, so)
-            kern = CKernel(so, source)
+            kern = _load_or_build(cc, flags, source, so)
         except CCompileError as e:
             last = e
             continue
         _LOADED[digest] = kern
         return kern
     raise last
+
+
+#: Compiled kernels kept in the cache directory (least recently used ones go first).
+CACHE_MAX = 256
+
+
+def _load_or_build(cc: str, flags: tuple, source: str, so: Path) -> CKernel:
+    if so.exists():
+        try:
+            os.utime(so)  # mark as recently used for pruning
+            return CKernel(so, source)
+        except (OSError, CCompileError):
+            if so.exists():  # present but not loadable: do not mask the error by rebuilding
+                raise
+            # pruned by another process between the check and the load: build it again
+    _build(cc, flags, source, so)
+    kern = CKernel(so, source)
+    prune_cache(so.parent, keep=CACHE_MAX, protect=so)
+    return kern
+
+
+def prune_cache(directory: Path, keep: int = CACHE_MAX, protect: Path | None = None) -> int:
+    """Delete all but the ``keep`` most recently used ``monitor-*.so`` in ``directory``.
+
+    A kernel's mtime is refreshed whenever it is loaded from the cache, so the ones
+    deleted are those unused for longest. Already loaded libraries stay mapped in
+    the processes that use them (POSIX unlink). Returns the number deleted.
+    """
+    entries = []
+    for p in directory.glob("monitor-*.so"):
+        try:
+            entries.append((p.stat().st_mtime, p))
+        except OSError:
+            continue
+    entries.sort(reverse=True)
+    removed = 0
+    for _, p in entries[keep:]:
+        if protect is not None and p == protect:
+            continue
+        try:
+            p.unlink()
+            removed += 1
+        except OSError:
+            continue
+    return removed

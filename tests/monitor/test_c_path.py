@@ -7,6 +7,7 @@ Equivalence with the reference on shipped and random models is in
 from __future__ import annotations
 
 import math
+import os
 import pickle
 import warnings
 from pathlib import Path
@@ -68,6 +69,31 @@ def test_compiled_once_and_cached_by_source_hash(tmp_path, monkeypatch):
     assert mon.path == "c" and mon._backend.kernel.path == built[0]
     # the same source in this process: one library object
     assert compile_model(model, 5, path="c")._backend.kernel is mon._backend.kernel
+
+
+@needs_cc
+def test_cache_keeps_the_most_recently_used_kernels(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(cc, "_LOADED", {})
+    monkeypatch.setattr(cc, "CACHE_MAX", 2)
+    models = [_model(f"x * 3 + {k}") for k in range(3)]
+    paths = []
+    for k, m in enumerate(models[:2]):
+        paths.append(compile_model(m, 2, path="c")._backend.kernel.path)
+        os.utime(paths[-1], (1000.0 + k, 1000.0 + k))  # distinct, old use times
+    # a new process uses the first (older) kernel again: it becomes the most recent
+    monkeypatch.setattr(cc, "_LOADED", {})
+    assert compile_model(models[0], 2, path="c")._backend.kernel.path == paths[0]
+    # a third model is built: the cache holds 2, so the least recently used (model 1) goes
+    third = compile_model(models[2], 2, path="c")._backend.kernel.path
+    left = set((tmp_path / "movemo").glob("monitor-*.so"))
+    assert left == {paths[0], third}
+    # a kernel pruned behind a process's back is built again, not an error
+    monkeypatch.setattr(cc, "_LOADED", {})
+    paths[0].unlink()
+    mon = compile_model(models[0], 2, path="c")
+    assert mon._backend.kernel.path.exists() and mon.step(_rows(2)).shape == (2,)
+    assert cc.prune_cache(tmp_path / "movemo", keep=0) == 2
 
 
 def test_no_compiler_falls_back_to_numpy_with_one_warning(monkeypatch, torcs_model):
