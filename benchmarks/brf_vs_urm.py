@@ -195,6 +195,25 @@ def env_throughput(seconds: float = 5.0) -> dict:
 
 
 # ------------------------------------------------------------------ reporting
+def _verdict(v: dict) -> str:
+    """'URM better' / 'BRF better' where the 95 % CI of P(URM better) excludes 0.5."""
+    verdict = ("URM better" if v["ci_low"] > 0.5 else
+               "BRF better" if v["ci_high"] < 0.5 else "no clear difference")
+    return f"{verdict} (P(URM better) = {v['p']:.2f} [{v['ci_low']:.2f}, {v['ci_high']:.2f}])"
+
+
+def _sweep_line(report: dict) -> str:
+    sw = report["sweep"]
+    text = (f"Sweep: {sw['runs']} runs ({sw.get('ran', 0)} trained by this command, "
+            f"{sw.get('cached', 0)} from the cache), {sw['runs_env_steps_sum']:,} env steps, "
+            f"{sw['runs_wall_s_sum'] / 3600:.2f} h of run time, {sw['wall_s'] / 3600:.2f} h wall")
+    load = report.get("load_average")
+    if load and load.get("start") and load.get("end"):
+        text += (f"; load average (1/5/15 min) {'/'.join(map(str, load['start']))} at the "
+                 f"start, {'/'.join(map(str, load['end']))} at the end")
+    return text + "."
+
+
 def write_markdown(path: Path, report: dict) -> None:
     cells = {(c["reward"], c["opponents"], c["algo"]): c for c in report["aggregate"]["cells"]}
     lines = [f"# BRF vs URM ({report['mode']} mode)", ""]
@@ -207,6 +226,7 @@ def write_markdown(path: Path, report: dict) -> None:
     lines += [f"Command: `{report['command']}`", "",
               f"Machine: {report['machine']}; versions: "
               + ", ".join(f"{k} {v}" for k, v in report["versions"].items()), "",
+              _sweep_line(report), "",
               f"Criterion: an evaluation episode completes {report['settings']['laps']:g} "
               "laps without leaving the road or crashing (paper: 20 laps in TORCS). "
               "Runs that did not reach it are censored at the budget (steps, episodes "
@@ -245,15 +265,25 @@ def write_markdown(path: Path, report: dict) -> None:
                 c = cells.get((r, o, algo))
                 row += ["-" if c is None else f"{c['reached_fraction']:.2f}", "1.0"]
         lines += ["| " + " | ".join(row) + " |", ""]
+    headline = ("steps_to_criterion", "episodes_to_criterion", "center_pct", "stuck_pct")
+    pooled = report["aggregate"].get("pooled", [])
+    if pooled:
+        lines += ["## Pooled over algorithms (generated from the CIs)", "",
+                  "P(URM better) with the cells below as tasks (rliable: mean over tasks "
+                  "of the per-task probability, stratified bootstrap).", "",
+                  "| over | reached URM / BRF | " + " | ".join(headline) + " |",
+                  "|---|---|" + "---|" * len(headline)]
+        for g in pooled:
+            n = len(g["tasks"]) * g["runs_per_task"]
+            row = [g["over"], f"{g['reached']['urm']}/{n} vs {g['reached']['brf']}/{n}"]
+            row += [f"{_verdict(g['probability_urm_better'][m])}" for m in headline]
+            lines.append("| " + " | ".join(row) + " |")
+        lines.append("")
     lines += ["## Verdict (generated from the CIs below)", ""]
     for comp in report["aggregate"]["comparisons"]:
-        for m in ("steps_to_criterion", "episodes_to_criterion", "center_pct", "stuck_pct"):
-            v = comp["probability_urm_better"][m]
-            verdict = ("URM better" if v["ci_low"] > 0.5 else
-                       "BRF better" if v["ci_high"] < 0.5 else "no clear difference")
+        for m in headline:
             lines.append(f"- {comp['algo'].upper()}, opponents={comp['opponents']}, {m}: "
-                         f"{verdict} (P(URM better) = {v['p']:.2f} "
-                         f"[{v['ci_low']:.2f}, {v['ci_high']:.2f}])")
+                         f"{_verdict(comp['probability_urm_better'][m])}")
     lines += ["", "## P(URM better than BRF)", "",
               "Probability that a URM run beats a BRF run (rliable "
               "`probability_of_improvement`, 0.5 = no difference), 95 % CI.", "",
@@ -264,8 +294,9 @@ def write_markdown(path: Path, report: dict) -> None:
                          f"[{v['ci_low']:.2f}, {v['ci_high']:.2f}] |")
     lines += ["", f"Throughput: {json.dumps(report['throughput'])}", "",
               "Plots: " + ", ".join(f"`{p}`" for p in report["plots"].values()), "",
-              "Hours are wall time on a machine shared with other work (evaluation "
-              "episodes included): compare steps and episodes, not hours, across cells.",
+              "Hours are each run's wall time (evaluation episodes included) while "
+              "the sweep's runs shared the machine: compare steps and episodes, not "
+              "hours, across cells (TD3 and SAC make fewer steps/s than DDPG).",
               "Mean speed is reported, not a goal: 'better' there means faster.", ""]
     path.write_text("\n".join(lines))
 
@@ -288,8 +319,16 @@ def plot_learning_curves(results, path: Path, reps: int) -> None:
     for r in results:
         c = r["config"]
         groups.setdefault((c["algo"], c["opponents"]), {}).setdefault(c["reward"], []).append(r)
-    fig, axes = plt.subplots(1, len(groups), figsize=(5 * len(groups), 3.5), squeeze=False)
-    for ax, ((algo, opp), arms) in zip(axes[0], sorted(groups.items())):
+    algos = sorted({a for a, _ in groups})
+    opps = sorted({o for _, o in groups})
+    # one row per opponent setting, one column per algorithm
+    fig, axes = plt.subplots(len(opps), len(algos), figsize=(5 * len(algos), 3.5 * len(opps)),
+                             squeeze=False)
+    for ax in axes.flat:
+        ax.set_visible(False)
+    for (algo, opp), arms in sorted(groups.items()):
+        ax = axes[opps.index(opp)][algos.index(algo)]
+        ax.set_visible(True)
         budget = max(r["config"]["steps"] for runs in arms.values() for r in runs)
         grid = np.linspace(0, budget, 41)
         for reward, runs in sorted(arms.items()):
@@ -400,7 +439,7 @@ def main(argv=None) -> dict:
     from movemo.train.aggregate import aggregate_runs
     from movemo.train.run import _versions
 
-    t0 = time.perf_counter()
+    t0, load_start = time.perf_counter(), _load_average()
     configs = sweep_configs(args.algos, args.opponents, args.seeds, args.steps,
                             args.eval_every, args.laps, args.learning_starts)
     triples, done = run_sweep(configs, args.cache_dir, args.address, args.num_cpus,
@@ -417,14 +456,15 @@ def main(argv=None) -> dict:
             plot_signals(npz, r, snap if snap.exists() else ROOT / c.model, plots["signals"])
     report = {
         "mode": args.mode,
-        "command": "python benchmarks/brf_vs_urm.py " + " ".join(
-            a for a in (sys.argv[1:] if argv is None else argv) if a != "--report-only"),
+        "command": ("python benchmarks/brf_vs_urm.py " + " ".join(
+            a for a in (sys.argv[1:] if argv is None else argv) if a != "--report-only")).rstrip(),
         "settings": {k: getattr(args, k) for k in FULL},
         "censoring": "runs that did not reach the criterion count at their budget "
                      "(steps_done, episodes, wall time): lower bounds; see reached_fraction",
         "machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} CPUs "
                    f"({platform.processor() or '?'}); Ray "
                    + (args.address or f"local, num_cpus={args.num_cpus}"),
+        "load_average": {"start": load_start, "end": _load_average()},
         "versions": {**_versions(), "ray": _ray_version(), "rliable": _rliable_version()},
         "throughput": {"env_steps_per_s_no_learning": env_throughput(args.throughput_seconds),
                        "training_steps_per_s_mean": _mean([r["steps_per_s"] for r in results])},
@@ -452,6 +492,14 @@ def main(argv=None) -> dict:
     print(f"wrote {args.out_dir / 'brf_vs_urm.json'} and .md ({done['ran']} runs trained, "
           f"{done['cached']} cached, {done['missing']} missing)")
     return report
+
+
+def _load_average() -> list[float] | None:
+    """1, 5 and 15 min load averages of this machine (None where the OS has none)."""
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except (AttributeError, OSError):
+        return None
 
 
 def _config_of(result: dict) -> RunConfig:

@@ -92,11 +92,18 @@ def iqm_interval(values: Sequence[float], reps: int = 2000, seed: int = 0) -> di
 
 def improvement_probability(x: Sequence[float], y: Sequence[float], higher_is_better: bool,
                             reps: int = 2000, seed: int = 0) -> dict:
-    """P(a run of X is better than a run of Y) with its 95 % bootstrap CI."""
+    """P(a run of X is better than a run of Y) with its 95 % bootstrap CI.
+
+    ``x`` and ``y`` are 1-D (runs of one task) or 2-D ``(runs, tasks)``: then the
+    probability is rliable's average over tasks and the bootstrap is stratified
+    (runs are resampled within each task).
+    """
     rly, rmetrics = import_rliable()
     sign = 1.0 if higher_is_better else -1.0
-    xs = sign * np.asarray(x, dtype=float).reshape(-1, 1)
-    ys = sign * np.asarray(y, dtype=float).reshape(-1, 1)
+    xs, ys = (sign * np.asarray(v, dtype=float) for v in (x, y))
+    xs, ys = (v.reshape(-1, 1) if v.ndim == 1 else v for v in (xs, ys))
+    if xs.shape[1] != ys.shape[1]:
+        raise ValueError(f"X has {xs.shape[1]} tasks, Y has {ys.shape[1]}")
     np.random.seed(seed)
     point, interval = rly.get_interval_estimates(
         {"p": (xs, ys)}, lambda a, b: np.array([rmetrics.probability_of_improvement(a, b)]),
@@ -136,7 +143,37 @@ def aggregate_runs(results: Iterable[Mapping[str, Any]], reps: int = 2000) -> di
                                            [run_metric(r, m) for r in brf_runs],
                                            higher, reps=reps)
                 for m, higher in METRICS.items()}})
-    return {"cells": cells, "comparisons": comparisons}
+    return {"cells": cells, "comparisons": comparisons, "pooled": _pooled(by_cell, reps)}
+
+
+def _pooled(by_cell: dict, reps: int) -> list[dict]:
+    """P(URM better) over several (opponents, algo) cells taken as tasks (rliable).
+
+    One entry per opponent setting (the algorithms as tasks) and one over all cells.
+    A cell joins only if both arms have the same number of runs as the others.
+    """
+    pairs = sorted((opp, algo) for (reward, opp, algo) in by_cell
+                   if reward == "urm" and ("brf", opp, algo) in by_cell)
+    groups = [(f"opponents={o}", [p for p in pairs if p[0] == o]) for o in sorted({o for o, _ in pairs})]
+    groups.append(("all", pairs))
+    out = []
+    for name, tasks in groups:
+        sizes = {len(by_cell[(arm, o, a)]) for o, a in tasks for arm in ("urm", "brf")}
+        if len(tasks) < 2 or len(sizes) != 1:
+            continue
+        def matrix(arm, m):
+            return np.array([[run_metric(r, m) for r in sorted(by_cell[(arm, o, a)],
+                                                               key=lambda r: r["config"]["seed"])]
+                             for o, a in tasks]).T
+        reached = {arm: int(sum(r["reached"] for o, a in tasks for r in by_cell[(arm, o, a)]))
+                   for arm in ("urm", "brf")}
+        out.append({"over": name, "tasks": [{"opponents": o, "algo": a} for o, a in tasks],
+                    "runs_per_task": sizes.pop(), "reached": reached,
+                    "probability_urm_better": {
+                        m: improvement_probability(matrix("urm", m), matrix("brf", m), higher,
+                                                   reps=reps)
+                        for m, higher in METRICS.items()}})
+    return out
 
 
 def _cell(key: tuple, runs: list, reps: int) -> dict:

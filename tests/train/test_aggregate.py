@@ -60,3 +60,39 @@ def test_aggregate_cells_and_comparison():
     poi = out["comparisons"][0]["probability_urm_better"]
     assert poi["steps_to_criterion"]["p"] == 1.0 and poi["center_pct"]["p"] == 1.0
     assert poi["stuck_pct"]["p"] == 0.5
+
+
+def test_probability_over_tasks_is_the_mean_of_the_per_task_probabilities():
+    # task 0: X always better (P = 1); task 1: X never better (P = 0) -> 0.5 over both
+    x = np.array([[10.0, 0.0], [11.0, 1.0], [12.0, 2.0]])
+    y = np.array([[0.0, 10.0], [1.0, 11.0], [2.0, 12.0]])
+    both = improvement_probability(x, y, True, reps=100)
+    assert both["p"] == pytest.approx(0.5)
+    assert improvement_probability(x[:, :1], y[:, :1], True, reps=100)["p"] == 1.0
+    with pytest.raises(ValueError, match="tasks"):
+        improvement_probability(x, y[:, :1], True, reps=10)
+
+
+def test_pooled_comparisons_over_algorithms_and_opponents():
+    def run(reward, seed, algo, opp, reached, steps):
+        r = _result(reward, seed, reached, steps, 50.0)
+        r["config"] = {**r["config"], "algo": algo, "opponents": opp}
+        return r
+    runs = []
+    for algo, urm_wins in (("ddpg", True), ("sac", False)):
+        for s in range(4):
+            good, bad = 100 + s, 900 + s
+            runs.append(run("urm", s, algo, 0, True, good if urm_wins else bad))
+            runs.append(run("brf", s, algo, 0, True, bad if urm_wins else good))
+    runs += [run("urm", s, "ddpg", 1, True, 100) for s in range(4)]
+    runs += [run("brf", s, "ddpg", 1, s == 0, 100) for s in range(4)]
+    pooled = {p["over"]: p for p in aggregate_runs(runs, reps=50)["pooled"]}
+    # opponents=1 has one task only: nothing to pool
+    assert set(pooled) == {"opponents=0", "all"}
+    p0 = pooled["opponents=0"]
+    assert [t["algo"] for t in p0["tasks"]] == ["ddpg", "sac"] and p0["runs_per_task"] == 4
+    assert p0["probability_urm_better"]["steps_to_criterion"]["p"] == pytest.approx(0.5)
+    assert pooled["all"]["reached"] == {"urm": 12, "brf": 9}
+    # all three tasks: 1 (ddpg, 0), 0 (sac, 0), and 3 censored BRF runs at 1000 steps
+    # against URM's 100 (P = 0.25 * 0.5 + 0.75 * 1 = 0.875) -> mean 0.625
+    assert pooled["all"]["probability_urm_better"]["steps_to_criterion"]["p"] == pytest.approx(0.625)

@@ -99,3 +99,23 @@ def test_runs_use_a_snapshot_of_the_model_taken_at_the_start(bench, tmp_path):
     (_, key2, snap2), = bench.snapshot_models([config], tmp_path / "cache")
     assert key2 != key and snap2 != snap
     assert "edited" not in open(snap).read() and "edited" in open(snap2).read()
+
+
+def test_report_pools_algorithms_as_tasks(bench, filled_cache, tmp_path):
+    from movemo.train.aggregate import aggregate_runs
+
+    cache, _ = filled_cache
+    report = bench.main(["--quick", "--cache-dir", str(cache), "--out-dir", str(tmp_path), *TINY])
+    md = (tmp_path / "brf_vs_urm.md").read_text()
+    assert "Sweep: 4 runs (0 trained by this command, 4 from the cache)" in md
+    assert "## Pooled" not in md  # one algorithm: nothing to pool
+    if report["load_average"]["start"] is not None:
+        assert "load average" in md
+    # the same runs under a second algorithm name: two tasks to pool
+    twin = [{**r, "config": {**r["config"], "algo": "td3"}} for r in report["runs"]]
+    report["aggregate"] = aggregate_runs(report["runs"] + twin, reps=20)
+    bench.write_markdown(tmp_path / "pooled.md", report)
+    md = (tmp_path / "pooled.md").read_text()
+    assert "## Pooled over algorithms" in md
+    row = next(ln for ln in md.splitlines() if ln.startswith("| opponents=0 |"))
+    assert "0/4 vs 0/4" in row and row.count("P(URM better)") == 4
