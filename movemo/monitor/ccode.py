@@ -32,6 +32,7 @@ cached by the source's SHA-256 (:func:`load_kernel`); without a compiler
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import os
@@ -469,10 +470,11 @@ CACHE_MAX = 256
 
 def _load_or_build(cc: str, flags: tuple, source: str, so: Path) -> CKernel:
     if so.exists():
+        with contextlib.suppress(OSError):  # best effort: mark as recently used for pruning
+            os.utime(so)
         try:
-            os.utime(so)  # mark as recently used for pruning
             return CKernel(so, source)
-        except (OSError, CCompileError):
+        except CCompileError:
             if so.exists():  # present but not loadable: do not mask the error by rebuilding
                 raise
             # pruned by another process between the check and the load: build it again

@@ -152,25 +152,27 @@ def _pooled(by_cell: dict, reps: int) -> list[dict]:
     One entry per opponent setting (the algorithms as tasks) and one over all cells.
     A cell joins only if both arms have the same number of runs as the others.
     """
+    ordered = {k: sorted(v, key=lambda r: r["config"]["seed"]) for k, v in by_cell.items()}
     pairs = sorted((opp, algo) for (reward, opp, algo) in by_cell
                    if reward == "urm" and ("brf", opp, algo) in by_cell)
     groups = [(f"opponents={o}", [p for p in pairs if p[0] == o]) for o in sorted({o for o, _ in pairs})]
     groups.append(("all", pairs))
     out = []
     for name, tasks in groups:
-        sizes = {len(by_cell[(arm, o, a)]) for o, a in tasks for arm in ("urm", "brf")}
+        arms = {arm: [ordered[(arm, o, a)] for o, a in tasks] for arm in ("urm", "brf")}
+        sizes = {len(runs) for cells in arms.values() for runs in cells}
         if len(tasks) < 2 or len(sizes) != 1:
             continue
-        def matrix(arm, m):
-            return np.array([[run_metric(r, m) for r in sorted(by_cell[(arm, o, a)],
-                                                               key=lambda r: r["config"]["seed"])]
-                             for o, a in tasks]).T
-        reached = {arm: int(sum(r["reached"] for o, a in tasks for r in by_cell[(arm, o, a)]))
-                   for arm in ("urm", "brf")}
+        # (runs, tasks) matrices of each metric, runs in seed order within a task
+        scores = {arm: {m: np.array([[run_metric(r, m) for r in runs] for runs in cells]).T
+                        for m in METRICS}
+                  for arm, cells in arms.items()}
         out.append({"over": name, "tasks": [{"opponents": o, "algo": a} for o, a in tasks],
-                    "runs_per_task": sizes.pop(), "reached": reached,
+                    "runs_per_task": sizes.pop(),
+                    "reached": {arm: int(sum(r["reached"] for runs in cells for r in runs))
+                                for arm, cells in arms.items()},
                     "probability_urm_better": {
-                        m: improvement_probability(matrix("urm", m), matrix("brf", m), higher,
+                        m: improvement_probability(scores["urm"][m], scores["brf"][m], higher,
                                                    reps=reps)
                         for m, higher in METRICS.items()}})
     return out
