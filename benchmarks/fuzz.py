@@ -16,7 +16,8 @@ The JSON holds the counts (models, rejection rate by ``movemo check``, verdicts,
 crashes, unsound verdicts, traces that do not replay, replay failures,
 monitor/reference and UPPAAL round-trip mismatches, unknown rate with reasons, the
 float64 gap, seconds per model and per query), the problems by signature, the
-command, the machine (nproc, load average), versions and the git commit.
+command, the machine (nproc, the load average at the start, the end and sampled every 30 s
+between: a shared machine makes wall-clock limits tighter), versions and the git commit.
 """
 
 from __future__ import annotations
@@ -60,7 +61,11 @@ def _git() -> dict:
                                   check=False).stdout.strip()
         except (OSError, subprocess.SubprocessError):
             return ""
-    return {"commit": run("rev-parse", "HEAD"), "dirty": bool(run("status", "--porcelain", "--untracked-files=no"))}
+    commit = run("rev-parse", "HEAD")
+    head = ROOT / "snapshot.head"   # a run from a copy of a working tree (the tree may change meanwhile)
+    if not commit and head.exists():
+        return {"commit": head.read_text().strip(), "dirty": True, "copy_of_working_tree": True}
+    return {"commit": commit, "dirty": bool(run("status", "--porcelain", "--untracked-files=no"))}
 
 
 def _versions() -> dict:
@@ -80,6 +85,35 @@ def _machine() -> dict:
             "processor": platform.processor() or platform.machine()}
 
 
+class _LoadSampler:
+    """The 1-minute load average every ``period`` seconds while the run goes on: the
+    machine may be shared, and a query's time limit is wall-clock time."""
+
+    def __init__(self, period: float = 30.0):
+        import threading
+
+        self.samples: list[float] = []
+        self._stop = threading.Event()
+        self._period = period
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            self.samples.append(round(os.getloadavg()[0], 2))
+            if self._stop.wait(self._period):
+                return
+
+    def stop(self) -> dict:
+        self._stop.set()
+        self._thread.join(timeout=5)
+        xs = sorted(self.samples)
+        if not xs:
+            return {}
+        return {"period_s": self._period, "n": len(xs), "min": xs[0], "median": xs[len(xs) // 2],
+                "mean": round(sum(xs) / len(xs), 2), "max": xs[-1]}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--minutes", type=float, default=5.0, help="wall-clock budget [min]")
@@ -93,6 +127,7 @@ def main(argv=None) -> int:
     ap.add_argument("--findings", default="/tmp/movemo-fuzz/findings", help="where shrunk models go")
     ap.add_argument("--no-shrink", action="store_true")
     ap.add_argument("--shrink-seconds", type=float, default=120.0)
+    ap.add_argument("--note", default="", help="a remark stored in the JSON (e.g. who else used the machine)")
     args = ap.parse_args(argv)
 
     if args.quick:
@@ -102,11 +137,15 @@ def main(argv=None) -> int:
         sampling = Sampling(c_path=10, cli=10, replay_files=20, replay_sim=0)
     else:
         config = LONG_CONFIG
-        options = FuzzOptions(depth=args.depth or 15, timeout=args.timeout or 5.0, search_runs=80,
-                              search_steps=4000, case_timeout=240.0)
+        # a long run may share the machine: 20 s of wall clock per query (the command's
+        # default is 30 s) keeps a verdict from depending on the load as a tighter limit would
+        # (at a load of 8 on 2 cores, 5 s of wall clock are little more than 1 s of CPU)
+        options = FuzzOptions(depth=args.depth or 15, timeout=args.timeout or 20.0, search_runs=80,
+                              search_steps=4000, case_timeout=600.0)
         sampling = Sampling(c_path=5, cli=10, replay_files=10, replay_sim=50)
     _preload()
     machine_before = _machine()
+    load = _LoadSampler()
     t0 = time.monotonic()
     started = datetime.now(UTC).isoformat(timespec="seconds")
     findings: list[dict] = []
@@ -143,7 +182,8 @@ def main(argv=None) -> int:
         "wall_seconds": round(time.monotonic() - t0, 1),
         "seed": args.seed, "minutes": args.minutes, "quick": args.quick, "jobs": args.jobs,
         "generator": asdict(config), "options": asdict(options), "sampling": asdict(sampling),
-        "machine": {**machine_before, "loadavg_end": list(os.getloadavg())},
+        "machine": {**machine_before, "loadavg_end": list(os.getloadavg()), "load_1min": load.stop(),
+                    **({"note": args.note} if args.note else {})},
         "versions": _versions(), "git": _git(),
         **summary(tally),
         "findings": findings,

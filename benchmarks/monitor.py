@@ -10,7 +10,13 @@ timed too, under ``details``). Signals: a random walk per env inside the declare
 (locations persist for a while and change, as when driving), 16 precomputed steps
 used in turn.
 
-    python benchmarks/monitor.py [--quick] [--out benchmarks/results/monitor.json]
+``n1_ratio`` times compiled and python_ifelse at N = 1 in alternating rounds and
+records the median of the per-round ratios (the issue-15 target: <= 1.0);
+``n65536_floor`` times the C kernel at N = 65,536 against a numpy sum over the same
+signal arrays (the floor of reading them); ``jax`` is benchmarks/monitor_jax.py's
+result where that file exists and jax imports.
+
+    python benchmarks/monitor.py [--quick] [--no-jax] [--out benchmarks/results/monitor.json]
 """
 
 from __future__ import annotations
@@ -159,6 +165,75 @@ def measure(model, quick: bool, n_values=N_VALUES, budget: float | None = None) 
     return results
 
 
+def interleaved(fns: dict, steps: np.ndarray, rounds: int, calls: int) -> dict:
+    """Seconds per call of each function, in rounds that alternate between them.
+
+    On a shared machine the load changes from second to second; a ratio of two
+    timings taken in the same round is steadier than a ratio of two medians taken
+    minutes apart. Returns the median per function and the median of the per-round
+    ratios of every function to the first one.
+    """
+    per: dict[str, list[float]] = {k: [] for k in fns}
+    for f in fns.values():
+        f(steps[0])
+    for _ in range(rounds):
+        for name, f in fns.items():
+            t0 = time.perf_counter()
+            for k in range(calls):
+                f(steps[k % len(steps)])
+            per[name].append((time.perf_counter() - t0) / calls)
+    first = next(iter(fns))
+    out: dict = {"rounds": rounds, "calls_per_round": calls,
+                 "median_s_per_call": {k: float(np.median(v)) for k, v in per.items()}}
+    out["median_ratio_to_" + first] = {k: float(np.median(np.array(v) / np.array(per[first])))
+                                       for k, v in per.items() if k != first}
+    return out
+
+
+def n1_ratio(model, quick: bool) -> dict:
+    """The issue-15 target at N = 1: compiled / python_ifelse, rounds in one process."""
+    steps = driving_signals(model, 1, 16, seed=1)
+    fns = {"python_ifelse": ifelse_step(model, 1), "compiled": compile_model(model, n_envs=1).step,
+           "compiled_no_stats": compile_model(model, n_envs=1, stats=False).step}
+    res = interleaved(fns, steps, rounds=5 if quick else 31, calls=200 if quick else 2000)
+    res["load_average"] = _loadavg()
+    return res
+
+
+def large_n_floor(model, n: int, quick: bool) -> dict:
+    """ns per env-step at N = ``n`` of the C kernel, with and without checks and
+    statistics, against the floor of reading the signals at all (a numpy sum over
+    the same arrays, which streams them from memory at the machine's bandwidth)."""
+    steps = driving_signals(model, n, 16, seed=n)
+    fns = {"read_signals_numpy_sum": lambda S: S.sum()}
+    for name, stats in (("compiled_c", True), ("compiled_c_no_stats", False)):
+        mon = compile_model(model, n_envs=n, path="c", stats=stats)
+        if mon.path != "c":
+            return {"reason": "no C compiler"}
+        fns[name] = mon.step
+    res = interleaved(fns, steps, rounds=3 if quick else 15, calls=4 if quick else 16)
+    res["ns_per_env_step"] = {k: v / n * 1e9 for k, v in res.pop("median_s_per_call").items()}
+    res["load_average"] = _loadavg()
+    return res
+
+
+def jax_results(quick: bool) -> dict:
+    """benchmarks/monitor_jax.py's ``measure`` (the JAX backend), where it and jax exist."""
+    if not (ROOT / "benchmarks" / "monitor_jax.py").exists():
+        return {"reason": "benchmarks/monitor_jax.py not present"}
+    try:
+        import importlib.util
+        spec = importlib.util.spec_from_file_location("bench_monitor_jax", ROOT / "benchmarks" / "monitor_jax.py")
+        assert spec is not None and spec.loader is not None
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod.measure(quick)
+    except ImportError as e:
+        return {"reason": f"jax not available: {e}"}
+    except Exception as e:  # noqa: BLE001 - record why, do not fail the monitor benchmark
+        return {"reason": f"{type(e).__name__}: {e}"}
+
+
 def crossover(model, budget: float, n_values=(1, 2, 4, 8, 16, 48)) -> dict:
     """us per call of the scalar, C and numpy paths at small N (sets the thresholds)."""
     out: dict = {}
@@ -197,10 +272,15 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="short timings, subsets of envs for the baselines")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "monitor.json"))
     ap.add_argument("--model", default=str(ROOT / "models" / "torcs.yaml"))
+    ap.add_argument("--no-jax", action="store_true", help="skip benchmarks/monitor_jax.py")
     args = ap.parse_args(argv)
     model = movemo.load_model(args.model)
     load_start = _loadavg()
     res = measure(model, args.quick)
+    res["n1_ratio"] = n1_ratio(model, args.quick)
+    res["n65536_floor"] = large_n_floor(model, 65536, args.quick)
+    if not args.no_jax:
+        res["jax"] = jax_results(args.quick)
     frac, detail = signals_fraction(args.quick)
     res["signals_fraction_of_env_step"] = frac
     res["signals_fraction_detail"] = detail if isinstance(detail, dict) else {"reason": detail}

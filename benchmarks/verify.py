@@ -21,8 +21,10 @@ Three parts, all in this process (the verifier's own worker processes included):
    1 < trackPos < 1.001) and ``grid_on_original`` (the grid on the shipped model's
    ``A[]`` properties, all proved by Z3: how far the grid gets within its cap).
 3. ``scaling``: copies of six TORCS automata (Ahead, Left, Right, Overtake, TrackPos,
-   Speed; renamed per copy, signals shared) for 6, 12, 24, 48 automata; per model the
-   same per-copy queries on the last copy and a combined-reward query.
+   Speed; renamed per copy, signals shared) for 6, 12, 24, 48, 96 automata; per model the
+   same per-copy queries on the last copy and a combined-reward query (decided by
+   composing per-automaton reward ranges, :mod:`movemo.verify.compose`); each row keeps
+   the wall time, the lemma derivation's share of it and the load average.
 
 4. ``torcs_phases`` (also alone: ``--only torcs-phases``, which updates these keys of
    an existing ``--out`` file and leaves the rest): ``movemo check`` and ``movemo
@@ -31,18 +33,27 @@ Three parts, all in this process (the verifier's own worker processes included):
    time goes: the interpreter, the CLI's imports, loading the files, the library's
    phases (``verify_properties(phases=...)``) and printing the table.
 
-    python benchmarks/verify.py [--quick] [--only torcs-phases] [--out benchmarks/results/verify.json]
+   ``--only scaling`` likewise updates ``scaling``, ``scaling_run`` (command, machine, load) and
+   ``compose_verdicts`` (the shipped A[]/E<> queries' verdicts without and with the composition).
+
+   ``--only float64`` updates ``float64``: the queries in both semantics, their times, the
+   planted bug and a mutant sample in float64 (``benchmarks/verify_float64.py``).
+
+    python benchmarks/verify.py [--quick] [--only torcs-phases|scaling|float64] [--out benchmarks/results/verify.json]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
 import re
+import resource
 import subprocess
 import sys
+import tempfile
 import time
 from collections import Counter
 from dataclasses import asdict, dataclass, replace
@@ -88,7 +99,7 @@ class Config:
     grid_max_depth: int = 10        # deepest grid search (steps)
     grid_max_states: int = 64       # states expanded per depth
     grid_default_depth: int = 3     # depth when Z3 gave no counterexample
-    scaling: tuple[int, ...] = (6, 12, 24, 48)
+    scaling: tuple[int, ...] = (6, 12, 24, 48, 96)
     cli: bool = True                # also time the `movemo verify` command (subprocess)
     torcs_repeats: int = 3          # torcs_seconds is the median of this many runs
     threshold_weight: int = 3       # threshold mutants picked per round of the selection (others 1)
@@ -388,19 +399,97 @@ def bench_scaling(cfg: Config) -> list[dict]:
         copies = n // len(UNIT)
         model = scaled_torcs(copies)
         props = [parse_property(q, model) for q in scaling_queries(copies)]
-        t0 = time.perf_counter()
-        results = verify_properties(model, props, VerifyOptions(timeout=cfg.z3_timeout))
-        wall = time.perf_counter() - t0
+        with tempfile.TemporaryDirectory() as cache, _lemma_cache(cache):
+            t0 = time.perf_counter()
+            phases: dict[str, float] = {}
+            results = verify_properties(model, props, VerifyOptions(timeout=cfg.z3_timeout), phases=phases)
+            wall = time.perf_counter() - t0
+            # again, with the lemmas of the first run in the cache (proved again before use)
+            warm: dict[str, float] = {}
+            t0 = time.perf_counter()
+            again = verify_properties(model, props, VerifyOptions(timeout=cfg.z3_timeout), phases=warm)
+            wall_cached = time.perf_counter() - t0
+            mono = _monolithic(model, props[-1], cfg) if n <= MONOLITHIC_UP_TO else None
         per_copy, combined = results[:-1], results[-1]
         rows.append({"automata": len(model.automata), "locations": model.n_locations,
                      "seconds": sum(r.seconds for r in per_copy) / len(per_copy),
                      "combined_seconds": combined.seconds, "combined_verdict": combined.verdict.value,
-                     "wall_seconds": wall,
+                     "combined_engine": combined.engine,
+                     "wall_seconds": wall, "lemma_seconds": phases.get("lemmas"),
+                     "houdini_seconds": phases.get("houdini"), "wall_cached_seconds": wall_cached,
+                     "lemma_cached_seconds": warm.get("lemmas"),
+                     "combined_cached_seconds": again[-1].seconds,
+                     "same_verdicts_cached": [r.verdict for r in again] == [r.verdict for r in results],
+                     "combined_monolithic_seconds": None if mono is None else mono.seconds,
+                     "combined_monolithic_verdict": None if mono is None else mono.verdict.value,
+                     "load_average": machine()["load_average"],
                      "queries": [{"query": r.query, "verdict": r.verdict.value, "engine": r.engine,
                                   "seconds": r.seconds, "reason": r.reason} for r in results]})
         print(f"  scaling {n}: {[(r.verdict.value, round(r.seconds, 2)) for r in results]} wall {wall:.1f}s",
               file=sys.stderr, flush=True)
     return rows
+
+
+MONOLITHIC_UP_TO = 48  # automata: the combined query also without the composition (the baseline), up to this size
+
+
+def _monolithic(model, prop, cfg: Config):
+    """The combined query without :mod:`movemo.verify.compose` (k-induction on the whole model, as before)."""
+    from movemo.verify import compose
+
+    compose.ENABLED = False
+    try:
+        return verify_properties(model, [prop], VerifyOptions(timeout=cfg.z3_timeout))[0]
+    finally:
+        compose.ENABLED = True
+
+
+@contextlib.contextmanager
+def _lemma_cache(setting: str):
+    """``MOVEMO_LEMMA_CACHE`` set to ``setting`` (``0``: off, else a directory) for the block."""
+    old = os.environ.get("MOVEMO_LEMMA_CACHE")
+    os.environ["MOVEMO_LEMMA_CACHE"] = setting
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("MOVEMO_LEMMA_CACHE", None)
+        else:
+            os.environ["MOVEMO_LEMMA_CACHE"] = old
+
+
+SHIPPED_PAIRS = (("fig1.yaml", "fig1.q"), ("torcs.yaml", "torcs.q"), ("torcs_planted_bug.yaml", "torcs.q"),
+                 ("torcs.yaml", "torcs_liveness.q"), ("brf.yaml", "brf.q"))
+
+
+def compose_verdicts(cfg: Config) -> dict:
+    """The verdict of every ``A[]`` / ``E<>`` query of the shipped property files (the only kinds
+    the composition answers), without and with :mod:`movemo.verify.compose`; ``differ`` must be empty."""
+    from movemo.verify import compose
+
+    out: dict = {"what": "A[] and E<> queries of each shipped pair (model, property file), verdicts "
+                         "without (before) and with (after) the composition of reward ranges", "pairs": {}}
+    differ = []
+    for model_file, prop_file in SHIPPED_PAIRS:
+        model = load_model(ROOT / "models" / model_file)
+        props = [p for p in load_properties(ROOT / "properties" / prop_file, model) if p.kind in ("A[]", "E<>")]
+        lists = {}
+        for mode in ("before", "after"):
+            compose.ENABLED = mode == "after"
+            try:
+                res = verify_properties(model, props, VerifyOptions(timeout=cfg.z3_timeout))
+            finally:
+                compose.ENABLED = True
+            lists[mode] = [(r.line, r.verdict.value, r.engine) for r in res]
+        key = f"{model_file} {prop_file}"
+        out["pairs"][key] = {"before": [f"{ln}: {v}" for ln, v, _ in lists["before"]],
+                             "after": [f"{ln}: {v} ({e})" for ln, v, e in lists["after"]]}
+        differ += [f"{key} line {a[0]}: {a[1]} -> {b[1]}" for a, b in zip(lists["before"], lists["after"])
+                   if a[1] != b[1]]
+    out["differ"] = differ
+    out["composed"] = sum(e == "composition" for pair in out["pairs"].values() for e in
+                          [x.rsplit("(", 1)[-1].rstrip(")") for x in pair["after"]])
+    return out
 
 
 # --------------------------------------------------------------------------- main
@@ -409,18 +498,28 @@ PHASE_REPEATS = 3
 CLI_IMPORTS = "import movemo.cli, movemo.cli.verify, movemo.verify.runner"
 
 
-def _wall(argv: list[str]) -> float:
+def _wall(argv: list[str], env: dict[str, str] | None = None, cpu: list | None = None) -> float:
+    """Wall seconds of one subprocess; ``cpu`` gets its CPU seconds (user + system, its worker
+    processes included: they are waited for), which a loaded machine changes far less."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, check=False)
-    return time.perf_counter() - t0
+    subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, check=False,
+                   env=None if env is None else {**os.environ, **env})
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if cpu is not None:
+        cpu.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+    return wall
 
 
-def _median_walls(commands: dict[str, list[str]], repeats: int) -> dict[str, list[float]]:
-    """Each command ``repeats`` times, alternated (so that a change of load hits all alike)."""
+def _median_walls(commands: dict[str, list[str]], repeats: int, envs: dict[str, dict[str, str]] | None = None,
+                  cpu: dict[str, list[float]] | None = None) -> dict[str, list[float]]:
+    """Each command ``repeats`` times, alternated (so that a change of load hits all alike);
+    ``cpu`` gets each run's CPU seconds."""
     runs: dict[str, list[float]] = {k: [] for k in commands}
     for _ in range(repeats):
         for k, argv in commands.items():
-            runs[k].append(_wall(argv))
+            runs[k].append(_wall(argv, (envs or {}).get(k), None if cpu is None else cpu.setdefault(k, [])))
     return runs
 
 
@@ -431,10 +530,20 @@ def bench_torcs_phases(repeats: int = PHASE_REPEATS) -> dict:
     from movemo.cli.verify import print_results
 
     cli = [sys.executable, "-m", "movemo"]
-    runs = _median_walls({"check": [*cli, "check", str(MODEL), str(PROPS)],
-                          "verify": [*cli, "verify", str(MODEL), str(PROPS)],
-                          "interpreter": [sys.executable, "-c", "pass"],
-                          "imports": [sys.executable, "-c", CLI_IMPORTS]}, repeats)
+    verify = [*cli, "verify", str(MODEL), str(PROPS)]
+    with tempfile.TemporaryDirectory() as cache:
+        # verify: no lemma cache (every run derives its lemmas); verify_cached: the lemmas of
+        # an earlier run on the same model in the cache (proved again before use)
+        envs = {"verify": {"MOVEMO_LEMMA_CACHE": "0"}, "verify_cached": {"MOVEMO_LEMMA_CACHE": cache}}
+        _wall(verify, envs["verify_cached"])  # fills the cache
+        cpu: dict[str, list[float]] = {}
+        runs = _median_walls({"check": [*cli, "check", str(MODEL), str(PROPS)], "verify": verify,
+                              "verify_cached": verify, "interpreter": [sys.executable, "-c", "pass"],
+                              "imports": [sys.executable, "-c", CLI_IMPORTS]}, repeats, envs, cpu)
+        with _lemma_cache(cache):
+            lib_cached: dict[str, float] = {}
+            cached = verify_properties(load_model(MODEL), load_properties(PROPS, load_model(MODEL)), VerifyOptions(),
+                                       sanity=True, sanity_out=[], phases=lib_cached)
     med = {k: float(np.median(v)) for k, v in runs.items()}
     phases: dict[str, float] = {"interpreter": med["interpreter"],
                                 "cli_imports": max(0.0, med["imports"] - med["interpreter"])}
@@ -444,22 +553,30 @@ def bench_torcs_phases(repeats: int = PHASE_REPEATS) -> dict:
     phases["load_files"] = time.perf_counter() - t0
     lib: dict[str, float] = {}
     findings: list = []
-    results = verify_properties(model, props, VerifyOptions(), sanity=True, sanity_out=findings, phases=lib)
+    with _lemma_cache("0"):
+        results = verify_properties(model, props, VerifyOptions(), sanity=True, sanity_out=findings, phases=lib)
     t0 = time.perf_counter()
     print_results(model, results, findings, lib["total"], out=io.StringIO())
     phases["print"] = time.perf_counter() - t0
     return {"check_seconds": med["check"], "verify_seconds": med["verify"],
             "verify_over_check": med["verify"] / med["check"],
+            "verify_cached_seconds": med["verify_cached"],
+            "verify_cached_over_check": med["verify_cached"] / med["check"],
+            "cpu_seconds": {k: float(np.median(cpu[k])) for k in ("check", "verify", "verify_cached")},
+            "verify_cpu_over_check": float(np.median(cpu["verify"]) / np.median(cpu["check"])),
             "torcs_phases": {
                 "what": ("seconds; check/verify: `movemo check|verify models/torcs.yaml properties/torcs.q` as "
-                         f"subprocesses, alternated, median of {repeats}; interpreter: `python -c pass`; "
+                         f"subprocesses, alternated, median of {repeats} (verify without the lemma cache, "
+                         "verify_cached with the lemmas of an earlier run in it; cpu_runs: their CPU seconds, "
+                         "user + system, worker processes included); interpreter: `python -c pass`; "
                          "cli_imports: the CLI's imports beyond it; the rest in this process: load_files, the "
                          "library's phases (library.*: lemmas = lemma_candidates + the child's houdini, with "
                          "lemma_terms alongside in the parent; workers = the tasks, wall; sanity_rewards, "
                          "sanity_structure and queries = each task's own time in its worker, summed over the "
                          "2 workers), print (the table)"),
-                "runs": runs, **phases, "library": lib,
+                "runs": runs, "cpu_runs": cpu, **phases, "library": lib, "library_cached": lib_cached,
                 "verdicts": dict(Counter(r.verdict.value for r in results)),
+                "same_verdicts_cached": [r.verdict for r in cached] == [r.verdict for r in results],
                 "machine": machine(), "timestamp": datetime.now(UTC).isoformat(timespec="seconds")}}
 
 
@@ -486,6 +603,8 @@ def run(cfg: Config, command: str) -> dict:
     if cfg.cli:  # subprocesses, like torcs' cli_seconds (not in --quick)
         print("torcs phases ...", file=sys.stderr, flush=True)
         phases = bench_torcs_phases()
+        print("verdicts with and without the composition ...", file=sys.stderr, flush=True)
+        phases["compose_verdicts"] = compose_verdicts(cfg)
     return {
         "benchmark": "verify", "command": command, "mode": cfg.mode, "config": asdict(cfg),
         "timestamp": datetime.now(UTC).isoformat(timespec="seconds"),
@@ -542,7 +661,7 @@ def write_markdown(res: dict, path: Path) -> None:
               "|---|---|---|---|---|"]
     for r in res["scaling"]:
         lines.append(f"| {r['automata']} | {r['seconds']:.3f} | {r['combined_seconds']:.3f} | "
-                     f"{r['combined_verdict']} | {r['wall_seconds']:.1f} |")
+                     f"{r['combined_verdict']} ({r.get('combined_engine', '?')}) | {r['wall_seconds']:.1f} |")
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -553,7 +672,7 @@ def main(argv=None) -> int:
     ap.add_argument("--mutants", type=int, default=None, help="number of mutants studied")
     ap.add_argument("--max-points", type=int, default=None, help="grid points per query")
     ap.add_argument("--no-markdown", action="store_true", help="do not write the .md summary")
-    ap.add_argument("--only", choices=["torcs-phases"], default=None,
+    ap.add_argument("--only", choices=["torcs-phases", "scaling", "float64"], default=None,
                     help="run only this part and update its keys in --out (the rest of the file is kept)")
     args = ap.parse_args(argv)
     cfg = QUICK if args.quick else FULL
@@ -564,6 +683,10 @@ def main(argv=None) -> int:
     command = " ".join(["python", "benchmarks/verify.py", *(argv if argv is not None else sys.argv[1:])])
     if args.only == "torcs-phases":
         return only_torcs_phases(args.out, command)
+    if args.only == "scaling":
+        return only_scaling(cfg, args.out, command)
+    if args.only == "float64":
+        return only_float64(args.quick, args.out, command)
     res = run(cfg, command)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(res, indent=1) + "\n")
@@ -590,8 +713,46 @@ def only_torcs_phases(out: Path, command: str) -> int:
     print(json.dumps({"check_seconds": round(part["check_seconds"], 3),
                       "verify_seconds": round(part["verify_seconds"], 3),
                       "verify_over_check": round(part["verify_over_check"], 2),
+                      "verify_cached_over_check": round(part.get("verify_cached_over_check", 0.0), 2),
+                      "verify_cpu_over_check": round(part.get("verify_cpu_over_check", 0.0), 2),
                       "phases": {k: round(v, 3) for k, v in ph.items() if isinstance(v, float)},
                       "library": {k: round(v, 3) for k, v in ph["library"].items()}}))
+    return 0
+
+
+def only_float64(quick: bool, out: Path, command: str) -> int:
+    """``--only float64``: the ``float64`` key of ``out`` replaced (benchmarks/verify_float64.py)."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from verify_float64 import bench_float64
+
+    part = bench_float64(quick)
+    part.update(command=command, machine=machine(), timestamp=datetime.now(UTC).isoformat(timespec="seconds"))
+    doc = json.loads(out.read_text()) if out.exists() else {"benchmark": "verify"}
+    doc["float64"] = part
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=1) + "\n")
+    t = part["torcs"]
+    print(json.dumps({"reals_seconds": round(t["reals_seconds"], 2), "float64_seconds": round(t["float64_seconds"], 2),
+                      "float64_verdicts": t["float64_verdicts"], "differ": [d["line"] for d in t["differ"]],
+                      "mutants_differing": part["mutants"]["share_differing"]}))
+    return 0
+
+
+def only_scaling(cfg: Config, out: Path, command: str) -> int:
+    """``--only scaling``: the ``scaling`` key of ``out`` replaced (with ``scaling_run``: the
+    command, machine and load of this run), the others kept as they are."""
+    rows = bench_scaling(cfg)
+    verdicts = compose_verdicts(cfg)
+    doc = json.loads(out.read_text()) if out.exists() else {"benchmark": "verify"}
+    doc["scaling"] = rows
+    doc["compose_verdicts"] = verdicts
+    doc["scaling_run"] = {"command": command, "machine": machine(), "z3_timeout": cfg.z3_timeout,
+                          "timestamp": datetime.now(UTC).isoformat(timespec="seconds")}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=1) + "\n")
+    print(json.dumps({"scaling": [{k: r[k] for k in ("automata", "combined_seconds", "combined_verdict",
+                                                     "wall_seconds")} for r in rows],
+                      "verdicts_differ": verdicts["differ"], "composed": verdicts["composed"]}))
     return 0
 
 

@@ -25,24 +25,7 @@ from fractions import Fraction
 from typing import Any
 
 from movemo.errors import TraceError
-from movemo.lang.expr import (
-    At,
-    AutoReward,
-    Binary,
-    BoolLit,
-    Call,
-    Clock,
-    Expr,
-    ExprWalker,
-    Ite,
-    Num,
-    Pow,
-    Signal,
-    TotalReward,
-    Unary,
-    Var,
-    desugar,
-)
+from movemo.lang import expr as ex
 from movemo.lang.model import Model
 from movemo.limits import MAX_CONSTANT_BITS
 from movemo.step import AdvanceClocks, Combined, Rewards, StepWalker, Switch
@@ -160,43 +143,43 @@ class State:
     prev_signals: tuple[tuple[str, Any], ...] | None
 
 
-class _Eval(ExprWalker):
+class _Eval(ex.ExprWalker):
     def __init__(self, ops, env: Interpreter):
         self.ops = ops
         self.env = env
 
-    def walk_Num(self, n: Num):
+    def walk_Num(self, n: ex.Num):
         return self.ops.num(n.value)
 
-    def walk_BoolLit(self, n: BoolLit):
+    def walk_BoolLit(self, n: ex.BoolLit):
         return n.value
 
-    def walk_Signal(self, n: Signal):
+    def walk_Signal(self, n: ex.Signal):
         return (self.env._step_prev if n.prev else self.env._signals_now)[n.key]
 
-    def walk_Var(self, n: Var):
+    def walk_Var(self, n: ex.Var):
         return self.env.variables[n.name]
 
-    def walk_Clock(self, n: Clock):
+    def walk_Clock(self, n: ex.Clock):
         return self.env.clocks[n.name]
 
-    def walk_At(self, n: At):
+    def walk_At(self, n: ex.At):
         return self.env.locations[n.automaton] == n.location
 
-    def walk_AutoReward(self, n: AutoReward):
+    def walk_AutoReward(self, n: ex.AutoReward):
         try:
             return self.env._rewards[n.automaton]
         except KeyError:
             raise RuntimeError(f"{n.automaton}.reward used before it is computed") from None
 
-    def walk_TotalReward(self, n: TotalReward):
+    def walk_TotalReward(self, n: ex.TotalReward):
         return self.env._rewards["reward"]
 
-    def walk_Unary(self, n: Unary):
+    def walk_Unary(self, n: ex.Unary):
         v = self.walk(n.arg)
         return (not v) if n.op == "!" else -v
 
-    def walk_Binary(self, n: Binary):
+    def walk_Binary(self, n: ex.Binary):
         op = n.op
         if op == "&&":
             return bool(self.walk(n.left)) and bool(self.walk(n.right))
@@ -213,7 +196,7 @@ class _Eval(ExprWalker):
             return self.ops.div(a, b)
         return {"<": a < b, "<=": a <= b, ">": a > b, ">=": a >= b, "==": a == b, "!=": a != b}[op]
 
-    def walk_Pow(self, n: Pow):
+    def walk_Pow(self, n: ex.Pow):
         # exponents are >= 0 in a desugared tree (x ** -n is 1 / x ** n)
         x = self.walk(n.base)
         if n.exponent == 0:
@@ -223,10 +206,10 @@ class _Eval(ExprWalker):
             acc = acc * x
         return acc
 
-    def walk_Ite(self, n: Ite):
+    def walk_Ite(self, n: ex.Ite):
         return self.walk(n.then) if self.walk(n.cond) else self.walk(n.other)
 
-    def walk_Call(self, n: Call):
+    def walk_Call(self, n: ex.Call):
         if n.fn == "abs":
             return abs(self.walk(n.args[0]))
         if n.fn == "min":   # binary in a desugared tree: b if b < a else a
@@ -354,10 +337,10 @@ class Interpreter(StepWalker):
     def combined(self, ins: Combined) -> None:
         self._rewards["reward"] = self._eval.walk(ins.expr)
 
-    def evaluate(self, expr: Expr) -> Any:
+    def evaluate(self, expr: ex.Expr) -> Any:
         """Value of ``expr`` on the current post-step state (e.g. a property body; a
         hand-built tree is desugared first)."""
-        return self._eval.walk(desugar(expr))
+        return self._eval.walk(ex.desugar(expr))
 
     def _check_environment(self, now: dict[str, Any]) -> list[str]:
         out = []
@@ -393,7 +376,7 @@ def _show(v) -> str:
         return f"{'-' if v < 0 else ''}2**{abs(int(v)).bit_length() - 1} (about)"
 
 
-def evaluate(model: Model, expr: Expr, step: StepResult, prev_signals: Mapping[str, Any] | None = None,
+def evaluate(model: Model, expr: ex.Expr, step: StepResult, prev_signals: Mapping[str, Any] | None = None,
              exact: bool = False) -> Any:
     """Evaluate ``expr`` on a recorded post-step state (for replaying traces)."""
     it = Interpreter(model, exact=exact)

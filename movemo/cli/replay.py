@@ -52,6 +52,9 @@ def print_report(facts: dict, out=None) -> None:
     style = "green" if s["reproduced"] else "red"
     console.print(f"[{style}]{s['status']}[/{style}]: {s['message']}")
     _print_lasso(console, s.get("lasso"), facts["files"])
+    from movemo.replay.float_diff import print_table
+
+    print_table(console, facts["replay"].get("float_diff"))
     if s.get("region"):
         console.print(f"region (the last step's signals, the rest as in the trace): {s['region']['text']}")
     if s["monitor_disagreements"]:

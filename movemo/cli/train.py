@@ -22,8 +22,9 @@ from movemo.cli import fail_on_input_errors
               help="urm: the model's reward; brf: the benchmark reward function.")
 @click.option("--algo", type=click.Choice(["ddpg", "td3", "sac"]), default="ddpg",
               show_default=True, help="SB3 algorithm (the paper used DDPG).")
-@click.option("--env", "env_name", type=click.Choice(["racetrack"]), default="racetrack",
-              show_default=True)
+@click.option("--env", "env_name", type=click.Choice(["racetrack", "racetrack-large", "racetrack-oval"]),
+              default="racetrack", show_default=True,
+              help="highway-env racetrack-v1, racetrack-large-v1 or racetrack-oval-v1.")
 @click.option("--opponents", type=click.IntRange(min=0), default=0, show_default=True,
               help="highway-env other_vehicles (a maximum: one lead car plus random more).")
 @click.option("--steps", type=click.IntRange(min=1), default=20_000, show_default=True,

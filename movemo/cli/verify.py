@@ -23,7 +23,9 @@ _STYLE = {"proved": "green", "reachable": "green", "violated": "bold red", "unre
 
 
 def exit_code(results, findings=()) -> int:
-    """SPEC 6 exit status of a list of QueryResult (and sanity findings)."""
+    """SPEC 6 exit status of a list of QueryResult (and sanity findings); with
+    ``--semantics both`` a query counts with both its verdicts (the worse decides)."""
+    results = [x for r in results for x in (r, getattr(r, "reals", None)) if x is not None]
     if any(f.severity == "error" for f in findings):
         return 2
     if any(getattr(r, "model_error", None) for r in results):  # a query ran into a division by zero
@@ -42,19 +44,21 @@ def to_json(model, results, findings=None) -> dict:
     return out
 
 
-def _fmt(v) -> str:
+def _fmt(v, full: bool = False) -> str:
+    """A value for the table: 6 digits, or with ``full`` (float64 traces, whose values
+    are float64 numbers) the shortest decimal that is exactly that float64."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, tuple):
-        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+        return "[" + ", ".join(_fmt(x, full) for x in v) + "]"
     try:
         f = float(v)
     except OverflowError:  # an exact value beyond float64 (exp(1000) over the reals)
         return f"{'-' if v < 0 else ''}2**{abs(int(v)).bit_length() - 1}"
-    return f"{f:.6g}"
+    return repr(f) if full else f"{f:.6g}"
 
 
-def print_trace(console, trace, title: str) -> None:
+def print_trace(console, trace, title: str, full: bool = False) -> None:
     """A per-step table: one row per signal / location / variable / clock / reward."""
     from rich.table import Table
     from rich.text import Text
@@ -73,7 +77,7 @@ def print_trace(console, trace, title: str) -> None:
             row: list[str] = []
             for s in trace.steps:
                 v = dict(s.pairs(attr)).get(n)
-                row.append(str(v) if attr == "locations" else ("" if v is None else _fmt(v)))
+                row.append(str(v) if attr == "locations" else ("" if v is None else _fmt(v, full)))
             # Text cells: names and numbers are not console markup, so skip parsing them as markup
             t.add_row(Text(label), Text(n), *(Text(x) for x in row))
     console.print(t)
@@ -92,6 +96,9 @@ def print_results(model, results, findings, seconds: float, out=None) -> None:
     tab.add_column("time [s]", justify="right")
     for r in results:
         verdict = r.verdict.value + (f" ({r.reason})" if r.reason else "")
+        reals = getattr(r, "reals", None)
+        if reals is not None:  # --semantics both: the float64 verdict, the reals one beside it
+            verdict = f"float64: {verdict} | reals: {reals.verdict.value}" + (" [differs]" if r.differs else "")
         if getattr(r, "value", None) is not None:  # sup / inf (SPEC 4)
             verdict += f": {_fmt(r.value)}" + ("" if r.attained else " (not attained)")
         if getattr(r, "region", None):
@@ -101,14 +108,21 @@ def print_results(model, results, findings, seconds: float, out=None) -> None:
     counts: dict[str, int] = {}
     for r in results:
         counts[r.verdict.value] = counts.get(r.verdict.value, 0) + 1
-    console.print(", ".join(f"{n} {v}" for v, n in counts.items()) + f" in {seconds:.2f} s")
+    semantics = {getattr(r, "semantics", "reals") for r in results}
+    both = any(getattr(r, "reals", None) is not None for r in results)
+    label = "both semantics (verdicts: float64)" if both else "/".join(sorted(semantics)) or "reals"
+    differ = sum(1 for r in results if getattr(r, "differs", False))
+    console.print(", ".join(f"{n} {v}" for v, n in counts.items()) + f" in {seconds:.2f} s ({label})"
+                  + (f"; {differ} differ between reals and float64" if both else ""))
     for r in results:
         if r.trace is not None:
             kind = "counterexample" if r.verdict.value == "violated" else "witness"
             loop = getattr(r.trace, "loop_start", None)
             if loop is not None:
                 kind = f"lasso {kind} (steps {loop}..{len(r.trace.steps)} repeat for ever)"
-            print_trace(console, r.trace, f"\n{kind} for line {r.line}: {r.query}")
+            full = getattr(r, "semantics", "reals") == "float64"
+            print_trace(console, r.trace, f"\n{kind} for line {r.line}: {r.query}" + (" (float64)" if full else ""),
+                        full)
             if getattr(r, "region", None):
                 console.print(f"region (the last step's signals, the rest as above): {r.region}", soft_wrap=True)
     if findings:
@@ -156,11 +170,14 @@ def _replay(model, results, directory: str) -> None:
               type=click.Choice(["auto", "bmc", "kind", "pdr", "grid"]), help="Which engines to use.")
 @click.option("--step", "grid_step", default=None, type=float, help="Grid step (with --engine grid).")
 @click.option("--seed", default=0, show_default=True, type=int, help="Z3 random seed.")
+@click.option("--semantics", default="reals", show_default=True, type=click.Choice(["reals", "float64", "both"]),
+              help="Decide the queries over the reals, for the float64 monitor, or both (docs/verify.md).")
 @click.option("--no-sanity", is_flag=True, help="Skip the built-in sanity checks.")
 @click.option("--replay", "replay_dir", default=None, type=click.Path(file_okay=False),
               help="Write the traces to DIR and replay them (movemo.replay).")
 @fail_on_input_errors
-def verify(model, props, as_json, depth, timeout, deadline, jobs, engine, grid_step, seed, no_sanity, replay_dir):
+def verify(model, props, as_json, depth, timeout, deadline, jobs, engine, grid_step, seed, semantics, no_sanity,
+           replay_dir):
     """Prove or refute every query of PROPS on MODEL with Z3."""
     from movemo import load_model, load_properties
     from movemo.verify import VerifyOptions, verify_properties
@@ -170,7 +187,7 @@ def verify(model, props, as_json, depth, timeout, deadline, jobs, engine, grid_s
     m = load_model(model)
     ps = load_properties(props, m)
     opts = VerifyOptions(depth=depth, timeout=timeout, deadline=deadline, jobs=jobs, engine=engine, seed=seed,
-                         grid_step=grid_step)
+                         grid_step=grid_step, semantics=semantics)
     findings: list = []
     sanity = not no_sanity and engine != "grid"
     try:

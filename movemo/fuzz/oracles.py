@@ -158,8 +158,16 @@ class _SearchExactOps(ExactOps):
     @classmethod
     def fn(cls, name: str, x):
         if name == "exp" and x > EXP_OVERFLOW:
-            raise ValueError(f"exp overflows float64 (argument {float(x):g})")
+            raise ValueError(f"exp overflows float64 (argument {_short_float(x)})")
         return super().fn(name, x)
+
+
+def _short_float(x) -> str:
+    """``x`` as a short decimal; a rational beyond float64 (``1 / 1e-400``) as a bound."""
+    try:
+        return f"{float(x):g}"
+    except OverflowError:
+        return "> 1.8e308" if x > 0 else "< -1.8e308"
 
 
 def _search_interpreter(model: Model, exact: bool) -> Interpreter:

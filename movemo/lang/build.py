@@ -25,7 +25,7 @@ from movemo.errors import ModelError, SourcePos
 from movemo.lang.checker import RESERVED, Context, FunctionDef, Scope, check_expression
 from movemo.lang.expr import BOOL, INT, REAL, AutoReward, Binary, Expr, Num, TotalReward, iter_nodes
 from movemo.lang.model import Assignment, Automaton, Edge, Location, Model, SignalDecl, VariableDecl
-from movemo.lang.parser import RawNode, parse_expression
+from movemo.lang.parser import RawNode, parse_expression, raw_children
 from movemo.limits import MAX_AUTOMATA, MAX_EDGES, MAX_LOCATIONS, MAX_MODEL_EXPR_CHARS, balanced, check_number
 
 __all__ = ["ModelBuilder", "AutomatonBuilder", "ConstText"]
@@ -414,11 +414,7 @@ def _check_names(f: FunctionDef, scope: Scope) -> None:
             raise ModelError(f"unknown function {n.args[0]!r} in function {f.name}", n.pos)
         if n.kind == "dotted" and n.args[0] not in scope.automata:
             raise ModelError(f"{n.args[0]!r} is not an automaton (attribute access is not part of the language)", n.pos)
-        for a in n.args:
-            if isinstance(a, RawNode):
-                stack.append(a)
-            elif isinstance(a, tuple):
-                stack.extend(x for x in a if isinstance(x, RawNode))
+        stack.extend(raw_children(n))
 
 
 def _sum(terms: Sequence[Expr]) -> Expr:
@@ -455,11 +451,7 @@ def _check_recursion(functions: dict[str, FunctionDef]) -> None:
             n = stack.pop()
             if n.kind in ("call", "name") and n.args[0] in functions:
                 out.add(n.args[0])
-            for a in n.args:
-                if isinstance(a, RawNode):
-                    stack.append(a)
-                elif isinstance(a, tuple):
-                    stack.extend(x for x in a if isinstance(x, RawNode))
+            stack.extend(raw_children(n))
         return out
 
     graph = {name: calls(f.body) for name, f in functions.items()}

@@ -13,28 +13,8 @@ from fractions import Fraction
 from typing import NoReturn
 
 from movemo.errors import ModelError, MovemoError, SourcePos
-from movemo.lang.expr import (
-    BOOL,
-    INT,
-    REAL,
-    At,
-    AutoReward,
-    Binary,
-    BoolLit,
-    Call,
-    Clock,
-    Expr,
-    Ite,
-    Num,
-    Pow,
-    Prev,
-    Signal,
-    TotalReward,
-    Unary,
-    Var,
-    children,
-    desugar,
-)
+from movemo.lang import expr as ex
+from movemo.lang.expr import BOOL, INT, REAL, Binary, BoolLit, Call, Expr, Num, Signal
 from movemo.lang.parser import RawNode
 from movemo.limits import CHAIN_FOLD, MAX_CONSTANT_BITS, MAX_DEPTH, balanced, check_number, parse_decimal, tree_depth
 
@@ -142,15 +122,15 @@ class _Checker:
             return Signal(name, ty=REAL)
         if name in s.variables:
             self._need_state(name, node)
-            return Var(name, ty=s.variables[name])
+            return ex.Var(name, ty=s.variables[name])
         if name in s.clocks:
             self._need_state(name, node)
-            return Clock(name, ty=REAL)
+            return ex.Clock(name, ty=REAL)
         if name in s.functions:
             return self._inline(s.functions[name], [], node)
         if name == "reward":
             self._need_rewards("reward", node)
-            return TotalReward(ty=REAL)
+            return ex.TotalReward(ty=REAL)
         if name in s.automata:
             self.fail(f"automaton {name} is not a value; write {name}.<Location> or {name}.reward", node)
         self.fail(f"unknown name {name!r}", node)
@@ -171,11 +151,11 @@ class _Checker:
             self.fail(f"{auto!r} is not an automaton (attribute access is not part of the language)", node)
         if member == "reward":
             self._need_rewards(f"{auto}.reward", node)
-            return AutoReward(auto, ty=REAL)
+            return ex.AutoReward(auto, ty=REAL)
         if member not in self.scope.automata[auto]:
             self.fail(f"automaton {auto} has no location {member!r}", node)
         self._need_state(f"{auto}.{member}", node)
-        return At(auto, member, ty=BOOL)
+        return ex.At(auto, member, ty=BOOL)
 
     def _signal_vector(self, name, node):
         if name not in self.scope.signals or self.scope.signals[name][0] == 0:
@@ -216,11 +196,11 @@ class _Checker:
             self._need_num(a, raw, "operand of unary -")
             if isinstance(a, Num):
                 return Num(-a.value, ty=a.ty)
-            return Unary("-", a, ty=a.ty)
+            return ex.Unary("-", a, ty=a.ty)
         self._need_bool(a, raw, "operand of !")
         if isinstance(a, BoolLit):
             return BoolLit(not a.value, ty=BOOL)
-        return Unary("!", a, ty=BOOL)
+        return ex.Unary("!", a, ty=BOOL)
 
     def _need_num(self, e, raw, what):
         if not _is_num(e.ty):
@@ -286,7 +266,7 @@ class _Checker:
             if max(base.value.numerator.bit_length(), base.value.denominator.bit_length()) * abs(n) > MAX_CONSTANT_BITS:
                 self.fail(f"constant too large (more than {MAX_CONSTANT_BITS} bits)", node)
             return self._num(base.value ** n, ty, node)
-        return Pow(base, n, ty=ty)
+        return ex.Pow(base, n, ty=ty)
 
     def k_cond(self, node):
         c_raw, a_raw, b_raw = node.args
@@ -303,7 +283,7 @@ class _Checker:
             self.fail(f"branches of a conditional must both be numbers or both bool ({a.ty} vs {b.ty})", node)
         if isinstance(c, BoolLit):
             return a if c.value else b
-        return Ite(c, a, b, ty=ty)
+        return ex.Ite(c, a, b, ty=ty)
 
     # -- calls ----------------------------------------------------------------------
     def k_call(self, node):
@@ -374,7 +354,7 @@ class _Checker:
             self.in_prev = False
         if isinstance(arg, (Num, BoolLit)):
             return arg
-        return Prev(arg, ty=arg.ty)
+        return ex.Prev(arg, ty=arg.ty)
 
     def _inline(self, fdef: FunctionDef, raw_args, node):
         if len(raw_args) != len(fdef.params):
@@ -408,7 +388,7 @@ def _minmax(fn: str, items: list[Expr]) -> Expr:
 
 def _weight(e: Expr) -> int:
     """Levels a node counts in the depth limit: its float64 meaning's nested operations."""
-    if isinstance(e, Pow):
+    if isinstance(e, ex.Pow):
         return max(1, abs(e.exponent) - 1) + (1 if e.exponent < 0 else 0)
     if isinstance(e, Call):
         return {"min": max(1, len(e.args) - 1), "max": max(1, len(e.args) - 1), "clamp": 2}.get(e.fn, 1)
@@ -417,7 +397,7 @@ def _weight(e: Expr) -> int:
 
 def expr_depth(e: Expr, limit: int | None = None) -> tuple[int, Expr | None]:
     """Depth of a checked expression as the limit counts it (see :data:`movemo.limits.MAX_DEPTH`)."""
-    return tree_depth(e, children, _weight, limit)
+    return tree_depth(e, ex.children, _weight, limit)
 
 
 def check_expression(raw: RawNode, scope: Scope, ctx: Context, expect: str | None = None,
@@ -434,7 +414,7 @@ def check_expression(raw: RawNode, scope: Scope, ctx: Context, expect: str | Non
     checker = _Checker(scope, ctx, error)
     try:
         # Desugared once, here: every walker sees only lang.expr.NODE_KINDS.
-        e = desugar(checker.check(raw))
+        e = ex.desugar(checker.check(raw))
     except RecursionError:  # not expected: the depth counter stops first
         raise error(f"{ctx.what} is nested too deeply", raw.pos) from None
     if expr_depth(e, MAX_DEPTH)[1] is not None:

@@ -56,6 +56,8 @@ class Num(Expr):
 
 @dataclass(frozen=True)
 class BoolLit(Expr):
+    """``true`` or ``false``."""
+
     value: bool
 
 
@@ -80,11 +82,15 @@ class Signal(Expr):
 
 @dataclass(frozen=True)
 class Var(Expr):
+    """A declared variable (int, real or bool), as the current state holds it."""
+
     name: str
 
 
 @dataclass(frozen=True)
 class Clock(Expr):
+    """A clock: the seconds since its last reset (it advances by ``dt`` every step)."""
+
     name: str
 
 
@@ -147,6 +153,8 @@ class Pow(Expr):
 
 @dataclass(frozen=True)
 class Ite(Expr):
+    """``ite(cond, then, other)``: ``then`` where ``cond`` holds, else ``other``."""
+
     cond: Expr
     then: Expr
     other: Expr
@@ -230,11 +238,11 @@ _LITERAL_CHARS = 60  # movemo.limits.MAX_LITERAL_CHARS (not imported: limits imp
 _CHUNK = 30
 
 
-def _int_text(n: int) -> str:
+def _int_text(n: int, room: int = 0) -> str:
     """``n >= 0`` as text that parses back to exactly ``n``: one literal while it fits the
-    literal limit, else a sum of ``<digits>e<k>`` chunks (real-typed, exact)."""
+    literal limit (less ``room`` characters), else a sum of ``<digits>e<k>`` chunks (real-typed, exact)."""
     s = str(n)
-    if len(s) <= _LITERAL_CHARS:
+    if len(s) + room <= _LITERAL_CHARS:
         return s
     terms = [f"{int(s[max(0, e - _CHUNK):e])}e{len(s) - e}" for e in range(len(s), 0, -_CHUNK)
              if int(s[max(0, e - _CHUNK):e])]
@@ -251,10 +259,16 @@ def _num_text(v: Fraction) -> str:
     return f"({sign}{_int_text(abs(v.numerator))}/{_int_text(v.denominator)})"
 
 
-def to_text(node: Expr, parent_prec: int = 0) -> str:
-    """Expression text in movemo's syntax (parseable again)."""
+def to_text(node: Expr, parent_prec: int = 0, typed: bool = False) -> str:
+    """Expression text in movemo's syntax (parseable again). ``typed``: a real-typed integral
+    literal is written ``2.0``, so that the text parses to the same types (an imported model's
+    YAML), where a report writes ``2``."""
     if isinstance(node, Num):
-        t = _num_text(node.value)
+        v = node.value
+        t = _num_text(v)
+        if typed and node.ty == REAL and v.denominator == 1:
+            t = ("-" if v < 0 else "") + _int_text(abs(v.numerator), room=2)
+            t += ".0" if t.lstrip("-").isdigit() else ""
         return f"({t})" if node.value < 0 and parent_prec > 0 else t
     if isinstance(node, BoolLit):
         return "true" if node.value else "false"
@@ -263,7 +277,7 @@ def to_text(node: Expr, parent_prec: int = 0) -> str:
     if isinstance(node, (Var, Clock)):
         return node.name
     if isinstance(node, Prev):
-        return f"prev({to_text(node.arg)})"
+        return f"prev({to_text(node.arg, 0, typed)})"
     if isinstance(node, At):
         return f"{node.automaton}.{node.location}"
     if isinstance(node, AutoReward):
@@ -273,22 +287,22 @@ def to_text(node: Expr, parent_prec: int = 0) -> str:
     if isinstance(node, Unary):
         p = _PREC["neg" if node.op == "-" else "!"]
         # `!` binds looser than comparisons here but tighter in C: parenthesise for readers.
-        inner = to_text(node.arg, 100 if node.op == "!" and isinstance(node.arg, Binary) else p + 1)
+        inner = to_text(node.arg, 100 if node.op == "!" and isinstance(node.arg, Binary) else p + 1, typed)
         s = ("-" if node.op == "-" else "!") + inner
         return f"({s})" if p < parent_prec else s
     if isinstance(node, Binary):
         p = _PREC[node.op]
         # left-assoc ops: the right child needs parentheses at equal precedence.
-        right = p + (0 if node.op == "=>" else 1)
-        s = f"{to_text(node.left, p + (1 if node.op == '=>' else 0))} {node.op} {to_text(node.right, right)}"
+        left = to_text(node.left, p + (1 if node.op == "=>" else 0), typed)
+        s = f"{left} {node.op} {to_text(node.right, p + (0 if node.op == '=>' else 1), typed)}"
         return f"({s})" if p < parent_prec else s
     if isinstance(node, Pow):
-        s = f"{to_text(node.base, _PREC['**'] + 1)} ** {node.exponent}"
+        s = f"{to_text(node.base, _PREC['**'] + 1, typed)} ** {node.exponent}"
         return f"({s})" if _PREC["**"] < parent_prec else s
     if isinstance(node, Ite):
-        return f"ite({to_text(node.cond)}, {to_text(node.then)}, {to_text(node.other)})"
-    if isinstance(node, Call):
-        return f"{node.fn}({', '.join(to_text(a) for a in node.args)})"
+        return f"ite({to_text(node.cond, 0, typed)}, {to_text(node.then, 0, typed)}, {to_text(node.other, 0, typed)})"
+    if isinstance(node, Call):  # no arguments: a model function without parameters (an import's)
+        return f"{node.fn}({', '.join(to_text(a, 0, typed) for a in node.args)})" if node.args else node.fn
     raise UnsupportedNode("to_text", node)
 
 

@@ -206,16 +206,12 @@ def _from_document(doc: CommentedMap, loc: Located):
         _signal(b, doc["signals"], name, spec, loc)
     for name, spec in _mapping(doc, "variables", loc).items():
         _variable(b, doc["variables"], name, spec, loc)
-    clocks = doc.get("clocks") or []
-    if not isinstance(clocks, list):
-        raise ModelError("clocks must be a list of names, e.g. [c]", loc.value(doc, "clocks"))
+    clocks = _list(doc, "clocks", loc, "names, e.g. [c]")
     for i, c in enumerate(clocks):
         b.clock(_name(c, loc.item(clocks, i), "clock"), pos=loc.item(clocks, i))
     for key, body in _mapping(doc, "functions", loc).items():
         _function(b, doc["functions"], key, body, loc)
-    assume = doc.get("assume") or []
-    if not isinstance(assume, list):
-        raise ModelError("assume must be a list of boolean expressions", loc.value(doc, "assume"))
+    assume = _list(doc, "assume", loc, "boolean expressions")
     for i, a in enumerate(assume):
         b.assume(_text(a, loc.item(assume, i), "assumption"), pos=loc.item(assume, i))
     automata = _mapping(doc, "automata", loc)
@@ -268,6 +264,14 @@ def _mapping(doc: CommentedMap, key: str, loc: Located) -> CommentedMap:
         return CommentedMap()
     if not isinstance(v, CommentedMap):
         raise ModelError(f"{key} must be a mapping", loc.value(doc, key))
+    return v
+
+
+def _list(doc: CommentedMap, key: str, loc: Located, what: str) -> list:
+    """The list under ``key`` (empty when absent): clock names, assumptions."""
+    v = doc.get(key) or []
+    if not isinstance(v, list):
+        raise ModelError(f"{key} must be a list of {what}", loc.value(doc, key))
     return v
 
 
@@ -346,12 +350,18 @@ def _signal(b, parent, name, spec, loc: Located):
              typical_pos=tpos)
 
 
-def _variable(b, parent, name, spec, loc: Located):
+def _entry(parent, name, spec, loc: Located, kind: str, shape: str, keys: tuple[str, ...]) -> tuple[str, SourcePos]:
+    """The checked name and position of one entry of a section: a mapping with known keys."""
     pos = loc.key(parent, name)
-    name = _name(name, pos, "variable")
+    name = _name(name, pos, kind)
     if not isinstance(spec, CommentedMap):
-        raise ModelError(f"variable {name} must be a mapping like {{type: real, init: 0}}", loc.value(parent, name))
-    _only_keys(spec, ("type", "init", "range"), loc, f"variable {name}")
+        raise ModelError(f"{kind} {name} must be a mapping {shape}", loc.value(parent, name))
+    _only_keys(spec, keys, loc, f"{kind} {name}")
+    return name, pos
+
+
+def _variable(b, parent, name, spec, loc: Located):
+    name, pos = _entry(parent, name, spec, loc, "variable", "like {type: real, init: 0}", ("type", "init", "range"))
     ty = spec.get("type", "real")
     if ty not in ("real", "int", "bool"):
         raise ModelError(f"type of variable {name} must be real, int or bool, got {ty!r}", loc.value(spec, "type"))
@@ -389,11 +399,8 @@ def _function(b, parent, key, body, loc: Located):
 
 
 def _automaton(b, parent, name, spec, loc: Located):
-    pos = loc.key(parent, name)
-    name = _name(name, pos, "automaton")
-    if not isinstance(spec, CommentedMap):
-        raise ModelError(f"automaton {name} must be a mapping with initial, locations, edges", loc.value(parent, name))
-    _only_keys(spec, ("initial", "locations", "edges"), loc, f"automaton {name}")
+    name, pos = _entry(parent, name, spec, loc, "automaton", "with initial, locations, edges",
+                       ("initial", "locations", "edges"))
     if "initial" not in spec:
         raise ModelError(f"automaton {name} has no initial location (add `initial: <location>`)", pos)
     locs = spec.get("locations")

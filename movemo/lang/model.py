@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 from movemo.errors import SourcePos
 from movemo.lang.expr import Expr
@@ -177,22 +177,13 @@ class Model:
         return lower(self)
 
     def signal(self, name: str) -> SignalDecl:
-        for s in self.signals:
-            if s.name == name:
-                return s
-        raise KeyError(name)
+        return _named(self.signals, name)
 
     def variable(self, name: str) -> VariableDecl:
-        for v in self.variables:
-            if v.name == name:
-                return v
-        raise KeyError(name)
+        return _named(self.variables, name)
 
     def automaton(self, name: str) -> Automaton:
-        for a in self.automata:
-            if a.name == name:
-                return a
-        raise KeyError(name)
+        return _named(self.automata, name)
 
     @property
     def n_locations(self) -> int:
@@ -201,3 +192,14 @@ class Model:
     @property
     def n_edges(self) -> int:
         return sum(len(a.edges) for a in self.automata)
+
+
+_Named = TypeVar("_Named", SignalDecl, VariableDecl, Automaton)
+
+
+def _named(items: tuple[_Named, ...], name: str) -> _Named:
+    """The declaration called ``name`` (KeyError if there is none)."""
+    for x in items:
+        if x.name == name:
+            return x
+    raise KeyError(name)

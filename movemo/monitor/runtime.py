@@ -20,7 +20,7 @@ from __future__ import annotations
 import ctypes
 import warnings
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
@@ -40,6 +40,9 @@ from movemo.monitor.layout import signal_columns
 from movemo.monitor.scalar import compile_scalar
 from movemo.monitor.vector import compile_assumptions, compile_vector
 
+if TYPE_CHECKING:
+    from movemo.monitor.jaxgen import JaxMonitor
+
 __all__ = ["Monitor", "compile_model", "SignalViolation", "NonFiniteReward", "POLICIES",
            "SCALAR_MAX_ENVS", "SCALAR_MAX_ENVS_NO_C", "PATHS"]
 
@@ -52,6 +55,8 @@ SCALAR_MAX_ENVS = 1
 SCALAR_MAX_ENVS_NO_C = 48
 #: Environments per numpy block: temporaries of one block stay in the CPU caches.
 BLOCK = 4096
+_F64 = np.dtype(np.float64)
+_ND = np.ndarray
 
 
 class SignalViolation(ValueError):
@@ -66,8 +71,14 @@ class NonFiniteReward(FloatingPointError):
     """A reward came out NaN or infinite (e.g. a division by zero in the model)."""
 
 
+@overload
 def compile_model(model: Model, n_envs: int = 1, policy: str = "warn", path: str = "auto",
-                  stats: bool = True) -> Monitor:
+                  stats: bool = True, backend: Literal["numpy"] = "numpy") -> Monitor: ...
+@overload
+def compile_model(model: Model, n_envs: int = 1, policy: str = "warn", path: str = "auto",
+                  stats: bool = True, *, backend: Literal["jax"]) -> JaxMonitor: ...
+def compile_model(model: Model, n_envs: int = 1, policy: str = "warn", path: str = "auto",
+                  stats: bool = True, backend: str = "numpy") -> Monitor | JaxMonitor:
     """Compile ``model`` into a monitor of ``n_envs`` environments.
 
     Args:
@@ -81,7 +92,19 @@ def compile_model(model: Model, n_envs: int = 1, policy: str = "warn", path: str
             ``"auto"`` (scalar up to :data:`SCALAR_MAX_ENVS` environments, C above;
             without a compiler scalar up to :data:`SCALAR_MAX_ENVS_NO_C`, numpy above).
         stats: keep per-episode statistics (location fractions, reward sums, changes).
+        backend: ``"numpy"`` (this :class:`Monitor`) or ``"jax"``: a
+            :class:`movemo.monitor.jaxgen.JaxMonitor`, pure JAX functions for ``jit``/``vmap``
+            (batch with ``vmap``: ``n_envs``, ``path`` and ``stats`` do not apply; extra ``movemo[jax]``).
     """
+    if backend == "jax":
+        if (n_envs, path, stats) != (1, "auto", True):
+            raise ValueError("backend='jax' takes no n_envs, path or stats: batch with jax.vmap "
+                             "(JaxMonitor.init(n))")
+        from movemo.monitor.jaxgen import JaxMonitor as _Jax
+
+        return _Jax(model, policy)
+    if backend != "numpy":
+        raise ValueError(f"backend must be 'numpy' or 'jax', got {backend!r}")
     return Monitor(model, n_envs, policy, path, stats)
 
 
@@ -117,6 +140,8 @@ class Monitor:
         self._warned: set[str] = set()
         self._backend = self._make_backend(model)
         self._cache: dict = {}
+        self._shape = (self.n_envs, len(self.keys))
+        self._step = self._backend.fast_step()
 
     # ----------------------------------------------------------------- public API
     def step(self, signals) -> np.ndarray:
@@ -127,9 +152,13 @@ class Monitor:
                 ``model.signal_elements`` order, or a dict name -> array of N values
                 (vector signals: (N, shape)).
         """
-        S = self._as_array(signals)
-        self._cache.clear()
-        return self._backend.step(S)
+        if signals.__class__ is _ND and signals.dtype is _F64 and signals.shape == self._shape:
+            S = signals  # the common case, without the conversions of _as_array
+        else:
+            S = self._as_array(signals)
+        if self._cache:
+            self._cache.clear()
+        return self._step(S)
 
     @property
     def rewards(self) -> dict[str, np.ndarray]:
@@ -401,51 +430,65 @@ class _ViolationCounts:
 
 # --------------------------------------------------------------------- scalar backend
 class _ScalarBackend:
-    """Generated Python per environment; state in Python lists."""
+    """Generated Python per environment, its state in a closure (:func:`compile_scalar`).
+
+    One environment is one call of the generated step with the check fused in (the
+    fast path at N = 1: no numpy per operation, no per-step lists or dicts, the
+    statistics as counters in the closure); several are checked first, all of them,
+    then stepped, so a ``"raise"`` leaves the monitor unchanged.
+    """
 
     def __init__(self, model: Model, n: int, mon: Monitor):
         self.mon, self.n = mon, n
-        self.fn, self.ok, self.source = compile_scalar(model)
+        kernel = compile_scalar(model, stats=mon.stats_enabled)
+        self.source, self.lay, self._make = kernel.source, kernel.layout, kernel.make
         locs, vars_, clocks = _init_values(model)
         self.init = locs + vars_ + clocks
         self.na = len(model.automata)
         self.nloc = [len(a.locations) for a in model.automata]
-        self.stats = mon.stats_enabled
         self.viol = _ViolationCounts(n)
-        self.st = [list(self.init) for _ in range(n)]
-        self.prev: list = [None] * n
-        self.last = [(0.0,) * (self.na + 1)] * n
-        self.k = [0] * n
-        self.loc_steps = [[[0] * m for m in self.nloc] for _ in range(n)]
-        self.changes = [[0] * self.na for _ in range(n)]
-        self.sums = [[0.0] * (self.na + 1) for _ in range(n)]
+        envs = [self._make() for _ in range(n)]
+        self.fns = [e[0] for e in envs]
+        self.checked = [e[1] for e in envs]
+        self.oks = [e[2] for e in envs]
+        self.gets = [e[3] for e in envs]
+        self.sets = [e[4] for e in envs]
+        for put in self.sets:
+            put(tuple(self.lay.fresh(self.init)))
+        self._r0, self._r1 = self.lay.rewards, self.lay.rewards + self.na + 1
+
+    def fast_step(self):
+        """``step``, or at N = 1 a closure of it without attribute lookups (the fast path:
+        one call of the generated step, the check fused in)."""
+        if self.n != 1:
+            return self.step
+        checked, unchecked, violations, empty = self.checked[0], self.fns[0], self._violations, np.empty
+
+        def step1(S: np.ndarray) -> np.ndarray:
+            rows = S.tolist()
+            R = checked(rows[0])
+            if R is None:
+                violations(rows, 0)
+                R = unchecked(rows[0])
+            if R - R != 0.0:  # NaN or infinite (the step is counted, as on the other paths)
+                raise NonFiniteReward(f"combined reward of env 0 is {R}")
+            one = empty(1)  # half the time of np.array((R,))
+            one[0] = R
+            return one
+        return step1
 
     def step(self, S: np.ndarray) -> np.ndarray:
+        if self.n == 1:
+            return self.fast_step()(S)
         rows = S.tolist()
-        fn, ok, na, out = self.fn, self.ok, self.na, []
-        prevs = [s if p is None else p for s, p in zip(rows, self.prev)]
         # check every env before stepping any: a "raise" leaves the monitor unchanged
-        for i, s in enumerate(rows):
-            if not ok(s, prevs[i]):
-                self._violations(rows, prevs, i)
-        for i, s in enumerate(rows):
-            p = prevs[i]
-            old = self.st[i]
-            new, r = fn(s, p, old)
-            self.st[i], self.prev[i], self.last[i] = new, s, r
-            R = r[na]
-            if R != R or R in (float("inf"), float("-inf")):
+        for i, (s, ok) in enumerate(zip(rows, self.oks)):
+            if not ok(s):
+                self._violations(rows, i)
+        out = [fn(s) for fn, s in zip(self.fns, rows)]
+        for i, R in enumerate(out):
+            if R - R != 0.0:
                 raise NonFiniteReward(f"combined reward of env {i} is {R}")
-            self.k[i] += 1
-            if self.stats:
-                ls, ch, sm = self.loc_steps[i], self.changes[i], self.sums[i]
-                for a in range(na):
-                    ls[a][new[a]] += 1
-                    if new[a] != old[a]:
-                        ch[a] += 1
-                    sm[a] += r[a]
-                sm[na] += R
-            out.append(R)
         return np.array(out)
 
     def count_env_violations(self, key, envs) -> None:
@@ -454,71 +497,90 @@ class _ScalarBackend:
     def env_violations(self, i):
         return self.viol.per_env[i]
 
-    def _violations(self, rows: list, prevs: list, i: int) -> None:
+    def _violations(self, rows: list, i: int) -> None:
+        """Count, warn, raise or clip env ``i``'s row (``rows[i]`` is replaced if clipped)."""
         arr = np.array([rows[i]])
         self.mon._range_violations(arr, i)
         rows[i] = arr[0].tolist()
-        if self.prev[i] is None:
-            prevs[i] = rows[i]
+        prev = self.gets[i]()[self.lay.prev]
         if self.mon._assume_texts:
-            self.mon._assumption_violations(arr, np.array([prevs[i]]), i)
+            self.mon._assumption_violations(arr, np.array([rows[i] if prev is None else prev]), i)
+
+    def _states(self) -> list[tuple]:
+        return [get() for get in self.gets]
 
     def reward_matrix(self) -> np.ndarray:
-        return np.array(self.last, dtype=np.float64).T.copy()
+        r0, r1 = self._r0, self._r1
+        return np.array([X[r0:r1] for X in self._states()], dtype=np.float64).reshape(self.n, r1 - r0).T.copy()
 
     def location_arrays(self) -> list[np.ndarray]:
-        L = np.array([s[:self.na] for s in self.st], dtype=np.int64).T
+        L = np.array([X[:self.na] for X in self._states()], dtype=np.int64).reshape(self.n, self.na).T
         return [L[a].copy() for a in range(self.na)]
 
     def reset(self, idx) -> None:
         for i in idx:
-            i = int(i)
-            self.st[i] = list(self.init)
-            self.prev[i] = None
-            self.last[i] = (0.0,) * (self.na + 1)
-            self.k[i] = 0
-            self.loc_steps[i] = [[0] * m for m in self.nloc]
-            self.changes[i] = [0] * self.na
-            self.sums[i] = [0.0] * (self.na + 1)
+            self.sets[int(i)](tuple(self.lay.fresh(self.init)))
         self.viol.reset(idx)
 
+    def _loc_steps(self, X: tuple) -> list[list[int]]:
+        """Steps in each location this episode, the current stint included."""
+        lay = self.lay
+        cold, k = X[lay.cold], X[lay.k]
+        out = []
+        for a, (off, m) in enumerate(zip(lay.offsets, self.nloc)):
+            row = cold[off:off + m]
+            if k:
+                row[X[a]] += k - cold[self.na + a] + 1
+            out.append(row)
+        return out
+
     def episode(self, i):
-        return self.k[i], self.loc_steps[i], self.changes[i], self.sums[i], dict(self.viol.per_env[i])
+        lay, X = self.lay, self.gets[i]()
+        return (X[lay.k], self._loc_steps(X), X[lay.cold][:self.na], list(X[lay.sums:lay.sums + self.na + 1]),
+                dict(self.viol.per_env[i]))
 
     def get_state(self) -> dict:
-        m = self.mon.model
-        nv = len(m.variables)
-        d: dict[str, np.ndarray] = {f"loc:{a}": np.array([s[j] for s in self.st], dtype=np.int64)
-                                    for j, a in enumerate(self.mon.names)}
+        m, lay, na = self.mon.model, self.lay, self.na
+        states = self._states()
+        cols = list(zip(*states))
+        d: dict[str, np.ndarray] = {f"loc:{a}": np.array(cols[j], dtype=np.int64) for j, a in enumerate(self.mon.names)}
         for j, v in enumerate(m.variables):
-            d[f"var:{v.name}"] = np.array([s[self.na + j] for s in self.st],
-                                          dtype=bool if v.type == BOOL else np.float64)
+            d[f"var:{v.name}"] = np.array(cols[na + j], dtype=bool if v.type == BOOL else np.float64)
         for j, c in enumerate(m.clocks):
-            d[f"clock:{c}"] = np.array([s[self.na + nv + j] for s in self.st], dtype=np.float64)
-        d["fresh"] = np.array([p is None for p in self.prev])
-        d["prev"] = np.array([p if p is not None else [0.0] * len(self.mon.keys) for p in self.prev],
+            d[f"clock:{c}"] = np.array(cols[lay.prev - lay.nc + j], dtype=np.float64)
+        prev = cols[lay.prev]
+        d["fresh"] = np.array([p is None for p in prev], dtype=bool)
+        d["prev"] = np.array([p if p is not None else [0.0] * len(self.mon.keys) for p in prev],
                              dtype=np.float64).reshape(self.n, len(self.mon.keys))
-        d["rewards"] = np.array(self.last, dtype=np.float64)
-        d["k"] = np.array(self.k, dtype=np.int64)
-        d["changes"] = np.array(self.changes, dtype=np.int64).reshape(self.n, self.na)
-        d["sums"] = np.array(self.sums, dtype=np.float64)
+        d["rewards"] = np.array([X[self._r0:self._r1] for X in states], dtype=np.float64)
+        d["k"] = np.array(cols[lay.k], dtype=np.int64)
+        d["changes"] = np.array([X[lay.cold][:na] for X in states], dtype=np.int64).reshape(self.n, na)
+        d["sums"] = np.array([X[lay.sums:lay.sums + na + 1] for X in states], dtype=np.float64)
+        steps = [self._loc_steps(X) for X in states]
         for j, a in enumerate(self.mon.names):
-            d[f"loc_steps:{a}"] = np.array([ls[j] for ls in self.loc_steps], dtype=np.int64)
+            d[f"loc_steps:{a}"] = np.array([ls[j] for ls in steps], dtype=np.int64).reshape(self.n, self.nloc[j])
         return d
 
     def set_state(self, d) -> None:
-        m = self.mon.model
+        m, na = self.mon.model, self.na
         cols = [d[f"loc:{a}"].astype(int).tolist() for a in self.mon.names]
         cols += [d[f"var:{v.name}"].tolist() for v in m.variables]
         cols += [d[f"clock:{c}"].tolist() for c in m.clocks]
-        self.st = [list(x) for x in zip(*cols)] if cols else [[] for _ in range(self.n)]
-        self.prev = [None if f else p for f, p in zip(d["fresh"].tolist(), d["prev"].tolist())]
-        self.last = [tuple(r) for r in d["rewards"].tolist()]
-        self.k = d["k"].tolist()
-        self.changes = d["changes"].tolist()
-        self.sums = d["sums"].tolist()
-        per_auto = [d[f"loc_steps:{a}"].tolist() for a in self.mon.names]
-        self.loc_steps = [[per_auto[j][i] for j in range(self.na)] for i in range(self.n)]
+        fresh, prev = d["fresh"].tolist(), d["prev"].tolist()
+        ks, sums, rewards = d["k"].tolist(), d["sums"].tolist(), d["rewards"].tolist()
+        changes = d["changes"].tolist()
+        per_auto = [d[f"loc_steps:{a}"].astype(int).tolist() for a in self.mon.names]
+        for i in range(self.n):
+            k = int(ks[i])
+            state = [c[i] for c in cols]
+            # the saved counts include the current stint: restart it at this step
+            cold = [int(c) for c in changes[i]] + [k if k > 0 else 1] * na
+            for j in range(na):
+                row = list(per_auto[j][i])
+                if k > 0:
+                    row[int(state[j])] -= 1
+                cold += row
+            self.sets[i]((*state, None if fresh[i] else prev[i], k, *sums[i], cold, *rewards[i]))
 
 
 def _assumption_failures(backend, S: np.ndarray, P: np.ndarray) -> list[np.ndarray]:
@@ -566,6 +628,9 @@ class _VectorBackend:
 
     def _compile(self, model: Model) -> None:
         self.fn, self.assume_fn, self.source = compile_vector(model)
+
+    def fast_step(self):
+        return self.step
 
     def step(self, S: np.ndarray) -> np.ndarray:
         fortran = S.flags.f_contiguous and not S.flags.c_contiguous

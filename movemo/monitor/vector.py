@@ -20,23 +20,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from movemo.lang.expr import (
-    At,
-    AutoReward,
-    Binary,
-    BoolLit,
-    Call,
-    Clock,
-    Expr,
-    Ite,
-    Num,
-    Pow,
-    Signal,
-    Unary,
-    Var,
-    iter_nodes,
-    reads,
-)
+from movemo.lang import expr as ex
+from movemo.lang.expr import At, AutoReward, Binary, BoolLit, Call, Clock, Expr, Ite, Num, Pow, Unary, iter_nodes, reads
 from movemo.lang.model import Model
 from movemo.monitor.layout import LeafNames, compile_source, signal_columns
 from movemo.monitor.libm import VECTOR_FUNCTIONS
@@ -194,9 +179,9 @@ def _shared_pure(groups: list[list[Expr]], pure_only: bool = True) -> list[Expr]
     seen: dict = {}
     for exprs in groups:
         here = set()
-        for ex in exprs:
-            for n in iter_nodes(ex):
-                if not isinstance(n, (Num, BoolLit, Signal, Var, Clock, AutoReward)) and \
+        for e in exprs:
+            for n in iter_nodes(e):
+                if not isinstance(n, (Num, BoolLit, ex.Signal, ex.Var, Clock, AutoReward)) and \
                         not (pure_only and _deps(n)):
                     here.add(n)
         for n in here:
@@ -209,8 +194,8 @@ def _shared_pure(groups: list[list[Expr]], pure_only: bool = True) -> list[Expr]
 TABLE_MAX_GUARDS = 8
 
 
-def _is_varying(ex: Expr) -> bool:
-    r = reads(ex)
+def _is_varying(e: Expr) -> bool:
+    r = reads(e)
     return bool(r.all_signals) or r.state
 
 

@@ -13,6 +13,9 @@ so tests check the data, not pixels) and :func:`draw_plot` draws them:
 - the violating (or witnessing) step marked by a vertical line on every panel;
 - for a lasso (shown unrolled, a few rounds), each round of the loop as a shaded span
   on every panel, labelled ``loop 1``, ``loop 2``, ... (the prefix unshaded);
+- the steps at which the reals and float64 differ (:mod:`movemo.replay.float_diff`) as
+  magenta spans on every panel, the reals' combined reward beside the monitor's there,
+  and a title line saying where they differ or that they do not;
 - for a violated ``A[]`` whose result carries a ``"region"`` (the set of last-step
   signal values that violate, :mod:`movemo.verify.region`), its intervals as shaded
   bands on the panels of those signals, at the last step, with the region's text in
@@ -186,6 +189,20 @@ def _loop_data(lasso: dict | None, steps: list[dict], dt: float) -> dict | None:
             "loop_reward": lasso.get("loop_reward"), "problem": lasso.get("problem")}
 
 
+def _float_diff_data(fd: dict | None, steps: list[dict]) -> dict | None:
+    """The steps at which the reals and float64 differ (:mod:`movemo.replay.float_diff`),
+    with what differs there and the reals' combined reward where that differs."""
+    if fd is None:
+        return None
+    shown = {s["k"] for s in steps}
+    marked = [s for s in fd["steps"] if s["k"] in shown]
+    return {"none": fd["none"], "differing": fd["differing"], "steps": [s["k"] for s in marked],
+            "what": {str(s["k"]): sorted({d["what"] for d in s["differences"]}) for s in marked},
+            "reward_exact": {str(s["k"]): d["exact"] for s in marked for d in s["differences"]
+                             if d["what"] == "reward" and d["name"] == "reward"},
+            "message": fd["message"]}
+
+
 def plot_data(model: Model, replay: dict, sim: dict | None = None, lasso: dict | None = None,
               region: Any = None) -> dict:
     """The plot's facts from a replay's JSON (``ReplayResult.to_json()``) and the sim's.
@@ -199,7 +216,9 @@ def plot_data(model: Model, replay: dict, sim: dict | None = None, lasso: dict |
     ``hit_meaning``; with ``lasso`` (the replay's lasso section; ``replay`` then holds
     the unrolled steps) ``loop`` (the rounds as steps and time spans), with ``region``
     (a violated ``A[]``'s region text) ``region`` (``text``, the last ``step``, ``bands``
-    per signal from :func:`region_bands`).
+    per signal from :func:`region_bands`), and ``float_diff`` (the steps at which the reals
+    and float64 differ, what differs, the reals' combined reward there; None for a replay
+    without the comparison).
     """
     steps = replay["steps"]
     dt = float(replay.get("dt", model.dt))
@@ -221,6 +240,7 @@ def plot_data(model: Model, replay: dict, sim: dict | None = None, lasso: dict |
         "query": replay.get("query", ""),
         "loop": _loop_data(lasso, steps, dt),
         "region": reg,
+        "float_diff": _float_diff_data(replay.get("float_diff"), steps),
     }
     for n in names:
         for var in GOAL_HINTS.get(n, {}).get("variables", ()):
@@ -264,6 +284,9 @@ def draw_plot(data: dict, path: str | Path, title: str = "") -> Path:
             ax.axvline(hit_t, color="crimson", lw=1.6, ls=":", zorder=5)
     if data.get("loop"):
         _loop_spans(axes, data["loop"])
+    if data.get("float_diff"):
+        _float_diff_marks(axes, data, t, dt)
+        title = (title or data.get("query", "")) + "\n" + _float_diff_title(data["float_diff"])
     if data.get("region"):
         title = (title or data.get("query", "")) + "\nregion (last step): " + data["region"]["text"]
     if hit_t is not None:
@@ -276,6 +299,31 @@ def draw_plot(data: dict, path: str | Path, title: str = "") -> Path:
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def _float_diff_title(fd: dict) -> str:
+    if fd["none"]:
+        return "reals vs float64: no difference"
+    ks = fd["steps"]
+    shown = ", ".join(map(str, ks[:8])) + (" ..." if len(ks) > 8 else "")
+    return f"reals vs float64: differ at {fd['differing']} step(s) (marked): {shown}"
+
+
+def _float_diff_marks(axes, data: dict, t: list[float], dt: float) -> None:
+    """Each step at which the reals and float64 differ: a magenta span on every panel, and on
+    the reward panel the reals' combined reward where it differs from the monitor's."""
+    fd = data["float_diff"]
+    index = {k: i for i, k in enumerate(data["k"])}
+    for j, k in enumerate(fd["steps"]):
+        x = t[index[k]]
+        for ax in axes:
+            ax.axvspan(x - dt / 2, x + dt / 2, color="magenta", alpha=0.12, lw=0, zorder=0,
+                       gid=f"float-diff-{k}", label="reals ≠ float64" if ax is axes[-1] and j == 0 else None)
+    exact = [(t[index[int(k)]], v) for k, v in fd["reward_exact"].items() if isinstance(v, (int, float))]
+    if exact:
+        axes[-1].plot([x for x, _ in exact], [v for _, v in exact], ls="none", marker="D", ms=5,
+                      mfc="none", color="magenta", label="reward over the reals (differs)", zorder=6)
+        axes[-1].legend(fontsize=6, ncol=3, loc="best")
 
 
 def _loop_spans(axes, loop: dict) -> None:

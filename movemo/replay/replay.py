@@ -13,6 +13,9 @@ shows the same violation. :func:`replay_trace` runs the trace's signals through
 
 and judges the query's body after every step. For ``A[] φ`` a *hit* is a step with
 ``φ`` false (the violation); for ``E<> φ`` a step with ``φ`` true (the witness).
+:attr:`ReplayResult.float_diff` says, step by step, where the reals and float64 differ
+on the float64 inputs the monitor is fed (:mod:`movemo.replay.float_diff`: locations,
+guards, rewards, variables, checks), or that they do not.
 
 A trace may end where the model is undefined (a division by zero, sqrt of a
 negative number: ``movemo verify --json`` reports such runs, whose last step has
@@ -42,6 +45,7 @@ from typing import Any
 from movemo.errors import TraceError
 from movemo.lang.model import Model
 from movemo.lang.properties import Property, parse_property
+from movemo.replay.float_diff import FloatDiff, float_diff
 from movemo.replay.runner import MonitorRunner
 from movemo.replay.traces import TraceDoc, as_trace_doc, exact_signals, float_signals
 from movemo.semantics import Interpreter, StepResult, evaluate
@@ -124,6 +128,7 @@ class ReplayResult:
     model_error: str | None = None  # ``file:line:col: ...`` where the model is undefined
     error_step: int | None = None   # the trace step at which it is (not in ``steps``)
     lasso: dict | None = None       # a lasso's loop check (see the module docstring)
+    float_diff: FloatDiff | None = None  # where the reals and float64 differ on the trace's inputs
 
     @property
     def reproduced(self) -> bool:
@@ -145,7 +150,9 @@ class ReplayResult:
                 "monitor_kind": self.monitor_kind, "dt": self.dt,
                 "disagreements": self.disagreements, "notes": list(self.notes),
                 "model_error": self.model_error, "error_step": self.error_step,
-                "lasso": self.lasso, "steps": [s.to_json() for s in self.steps]}
+                "lasso": self.lasso,
+                "float_diff": None if self.float_diff is None else self.float_diff.to_json(),
+                "steps": [s.to_json() for s in self.steps]}
 
 
 def resolve_property(model: Model, doc: TraceDoc, query: str | None) -> Property:
@@ -245,7 +252,7 @@ def _compare(label: str, recorded: dict, got: dict, numeric: bool) -> list[str]:
 
 
 def replay_trace(doc: TraceDoc, model: Model, query: str | None = None,
-                 monitor: MonitorRunner | None = None) -> ReplayResult:
+                 monitor: MonitorRunner | None = None, compare_float: bool = True) -> ReplayResult:
     """Re-execute ``doc`` step by step; see the module docstring.
 
     Args:
@@ -253,6 +260,9 @@ def replay_trace(doc: TraceDoc, model: Model, query: str | None = None,
         model: the model to replay on (the trace's, or a changed one to see a fix).
         query: the query to judge instead of the trace's own.
         monitor: a runner to reuse (its state is reset).
+        compare_float: also say where the reals and float64 differ on the trace's
+            float64 inputs (:func:`~movemo.replay.float_diff.float_diff`, in
+            :attr:`ReplayResult.float_diff`); it costs one more exact run.
     """
     prop = resolve_property(model, doc, query)
     exact, flt = _Execution(model, prop, True), _Execution(model, prop, False)
@@ -284,6 +294,9 @@ def replay_trace(doc: TraceDoc, model: Model, query: str | None = None,
         steps.append(_step_replay(ts, flat, prop, re_, ve, rf, vf, mon_locs, mon_rewards, vm,
                                   monitor.compiled))
     result = _conclude(model, prop, doc, steps, monitor)
+    if compare_float:
+        result = dataclasses.replace(result, float_diff=float_diff(model, [float_signals(ts, model)
+                                                                           for ts in doc.steps]))
     if doc.loop_start is not None and error is None:
         return _with_lasso(result, model, prop, doc, inputs, steps, exact_rewards, monitor)
     if error is None:

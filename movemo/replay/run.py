@@ -102,7 +102,7 @@ def simulate(doc: TraceDoc, model: Model, query: str | None = None, render: bool
         # trackPos of 5 for a model declaring [-2, 2]): facts of this replay, so they
         # go to the notes, not to stderr as Python warnings.
         warnings.simplefilter("always")
-        on_sim = replay_trace(sim_doc, model, query)
+        on_sim = replay_trace(sim_doc, model, query, compare_float=False)  # the trace's own comparison is the one
     section = sim.to_json()
     section["notes"] += list(dict.fromkeys(f"monitor on the simulator's signals: {w.message}"
                                            for w in caught))[:12]
@@ -265,6 +265,7 @@ def _facts(model, doc, result, sim_section, data, files, trace_file) -> dict:
         "monitor_disagreements": len(result.disagreements), "steps": len(result.steps),
         "model_error": result.model_error, "error_step": result.error_step,
         "lasso": result.lasso, "region": data.get("region"),
+        "float_diff": _float_diff_summary(result),
     }
     if "skipped" in sim_section:
         summary["sim"] = {k: sim_section[k] for k in ("skipped", "not_simulated")
@@ -284,6 +285,16 @@ def _facts(model, doc, result, sim_section, data, files, trace_file) -> dict:
             "trace_file": trace_file or doc.source, "summary": summary,
             "replay": result.to_json(), "sim": sim_section, "plot": data,
             "files": {k: Path(v).name for k, v in files.items()}}
+
+
+def _float_diff_summary(result: ReplayResult) -> dict | None:
+    """Where the reals and float64 differ on the trace (:mod:`movemo.replay.float_diff`), in
+    short: the steps are in ``replay.float_diff``."""
+    fd = result.float_diff
+    if fd is None:
+        return None
+    return {"none": fd.none, "checked": fd.checked, "differing": fd.differing, "first": fd.first,
+            "steps": [s.k for s in fd.steps], "message": fd.message()}
 
 
 def _verdict_text(r: Any) -> str:

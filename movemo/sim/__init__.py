@@ -23,12 +23,14 @@ __all__ = [
     "SIGNAL_NAMES", "TORCS_SIGNALS", "TRACK_ANGLES_DEG", "VECTOR_SIZE",
     "TorcsSignals", "lap_progress", "road_geometry", "signals_to_vector",
     "vector_to_signals",
-    "TorcsSignalObservation", "make_racetrack_env", "make_highway_env",
+    "TorcsSignalObservation", "PairedEpisodes", "TRACKS", "make_racetrack_env", "make_highway_env",
     "place_ego", "place_opponents", "match_signals", "MatchResult",
 ]
 
 _LAZY = {
     "TorcsSignalObservation": "movemo.sim.envs",
+    "PairedEpisodes": "movemo.sim.envs",
+    "TRACKS": "movemo.sim.envs",
     "make_racetrack_env": "movemo.sim.envs",
     "make_highway_env": "movemo.sim.envs",
     "place_ego": "movemo.sim.placement",

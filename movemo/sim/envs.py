@@ -1,12 +1,14 @@
 """highway-env environments that observe TORCS signals and take TORCS-style actions.
 
-``make_racetrack_env`` (primary) and ``make_highway_env`` (a straight road) build
-highway-env envs with continuous longitudinal and lateral control and a trivial
-highway-env observation (``AttributesObservation`` with no attributes), and wrap
-them in :class:`TorcsSignalObservation`. Measured on racetrack-v1 alone with a
-random policy (2 loaded cores): OccupancyGrid, racetrack's default, ~85 steps/s;
+``make_racetrack_env`` (primary; one of the racetracks highway-env ships, see
+:data:`TRACKS`) and ``make_highway_env`` (a straight road) build highway-env envs
+with continuous longitudinal and lateral control and a trivial highway-env
+observation (``AttributesObservation`` with no attributes), and wrap them in
+:class:`TorcsSignalObservation`. Measured on racetrack-v1 alone with a random
+policy (2 loaded cores): OccupancyGrid, racetrack's default, ~85 steps/s;
 Kinematics ~200 steps/s; the trivial observation plus the signals ~1600-2200
-steps/s.
+steps/s. :class:`PairedEpisodes` makes the placement of every training episode a
+function of the run's seed (paired arms).
 """
 
 from __future__ import annotations
@@ -22,8 +24,15 @@ import numpy as np
 
 from movemo.sim.signals import TorcsSignals, signal_bounds, signals_to_vector
 
-__all__ = ["TorcsSignalObservation", "make_racetrack_env", "make_highway_env",
-           "TRIVIAL_OBSERVATION", "TORCS_ACTION", "sdl_runtime_dir"]
+__all__ = ["TorcsSignalObservation", "PairedEpisodes", "make_racetrack_env", "make_highway_env",
+           "TRACKS", "TRIVIAL_OBSERVATION", "TORCS_ACTION", "sdl_runtime_dir", "episode_seed"]
+
+#: Racetracks highway-env 1.12 ships, by the name movemo uses: the small 2-lane track
+#: (one lap 361 m), the large 3-lane track (581 m: the small one's hairpins with
+#: 100 m longer straights, so higher speeds into the same curves) and the 3-lane oval
+#: (411 m). Each has highway-env's opponent scenario (``other_vehicles``).
+TRACKS = {"racetrack": "racetrack-v1", "racetrack-large": "racetrack-large-v1",
+          "racetrack-oval": "racetrack-oval-v1"}
 
 #: A highway-env observation that computes nothing: the wrapper replaces it.
 TRIVIAL_OBSERVATION = {"type": "AttributesObservation", "attributes": []}
@@ -47,6 +56,9 @@ class TorcsSignalObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     Termination: the wrapped env's own, and, if ``terminate_off_road``, when the
     car's centre leaves the road (``|trackPos| > 1``, the same road model as the
     signals; see :meth:`TorcsSignals.step` for why not highway-env's ``on_road``).
+
+    ``info["laps"]`` is :func:`~movemo.sim.signals.lap_progress` after the step (an
+    episode's last info still has it when a vector env has already reset the env).
 
     Example:
         >>> env = make_racetrack_env(seed=0)            # doctest: +SKIP
@@ -88,9 +100,37 @@ class TorcsSignalObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         signals = self.torcs_signals.step(
             self.env.unwrapped, steer, max(0.0, throttle), max(0.0, -throttle))
         info["signals"] = signals
+        info["laps"] = self.torcs_signals.laps
         if self.terminate_off_road and abs(signals["trackPos"]) > 1.0:
             terminated = True
         return self._observe(signals), reward, terminated, truncated, info
+
+
+def episode_seed(seed: int, env_index: int, episode: int) -> int:
+    """The reset seed of one training episode: a function of the run's seed only."""
+    return int(np.random.SeedSequence([seed, env_index, episode]).generate_state(1)[0] >> 1)
+
+
+class PairedEpisodes(gym.Wrapper):
+    """Reset episode ``k`` with :func:`episode_seed` ``(seed, env_index, k)``, whatever came before.
+
+    highway-env draws the ego's lane and position and the opponents' lanes, positions
+    and speeds from its generator at reset, so without this the placement of episode
+    ``k`` depends on how many draws the earlier episodes made. With it, two runs of the
+    same seed (a URM and a BRF run) start their ``k``-th training episodes from the same
+    placement however long their episodes were: the arms are paired. A seed passed to
+    :meth:`reset` is ignored (vector envs pass one on their first reset). ``episode``
+    is the next episode's index; a resumed run sets it to continue the sequence.
+    """
+
+    def __init__(self, env: gym.Env, seed: int, env_index: int = 0) -> None:
+        super().__init__(env)
+        self.seed_base, self.env_index, self.episode = int(seed), int(env_index), 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        k = self.episode
+        self.episode += 1
+        return self.env.reset(seed=episode_seed(self.seed_base, self.env_index, k), options=options)
 
 
 def sdl_runtime_dir() -> str:
@@ -139,8 +179,9 @@ def _make(env_id: str, base: dict, render_mode: str | None, seed: int | None,
 
 def make_racetrack_env(opponents: int = 0, render_mode: str | None = None,
                        seed: int | None = None, config: dict | None = None,
-                       terminate_off_road: bool = True) -> TorcsSignalObservation:
-    """racetrack-v1 with continuous control, observed through TORCS signals.
+                       terminate_off_road: bool = True, track: str = "racetrack"
+                       ) -> TorcsSignalObservation:
+    """A highway-env racetrack with continuous control, observed through TORCS signals.
 
     Args:
         opponents: highway-env's ``other_vehicles``. 0: the ego car alone. N >= 1:
@@ -153,11 +194,14 @@ def make_racetrack_env(opponents: int = 0, render_mode: str | None = None,
             highway-env's own ``terminate_off_road`` is off by default: the
             wrapper terminates instead (see ``terminate_off_road``).
         terminate_off_road: end the episode when ``|trackPos| > 1``.
+        track: a key of :data:`TRACKS` (default racetrack-v1).
     """
     if opponents < 0:
         raise ValueError(f"opponents must be >= 0, got {opponents}")
+    if track not in TRACKS:
+        raise ValueError(f"track must be one of {sorted(TRACKS)}, got {track!r}")
     base = {"other_vehicles": int(opponents), "terminate_off_road": False}
-    return _make("racetrack-v1", base, render_mode, seed, config, terminate_off_road)
+    return _make(TRACKS[track], base, render_mode, seed, config, terminate_off_road)
 
 
 def make_highway_env(opponents: int = 0, render_mode: str | None = None,

@@ -52,6 +52,13 @@ __all__ = ["RunConfig", "ALGOS", "REWARDS", "train_run", "make_env", "make_agent
 ALGOS = ("ddpg", "td3", "sac")
 REWARDS = ("urm", "brf")
 DEFAULT_MODEL = "models/torcs.yaml"
+#: the tasks: movemo.sim.envs.TRACKS's keys (kept here so that this module stays light)
+ENVS = ("racetrack", "racetrack-large", "racetrack-oval")
+#: [s] one env step: highway-env's racetracks run the policy at 5 Hz
+STEP_S = 0.2
+#: fields added after the first sweeps, left out of ``to_json`` at their defaults so
+#: that earlier runs keep their cache keys and their checkpoints resume
+_LATER_FIELDS = {"paired": False, "min_speed": 0.0}
 
 
 class CheckpointError(MovemoError, ValueError):
@@ -70,7 +77,7 @@ class RunConfig:
         reward: ``"urm"`` (reward model via the monitor) or ``"brf"``.
         model: reward-model YAML; monitored passively for BRF runs too.
         algo: ``"ddpg"`` (the paper's), ``"td3"`` or ``"sac"``.
-        env: ``"racetrack"``.
+        env: a track of :data:`ENVS` (highway-env racetrack-v1, -large-v1, -oval-v1).
         opponents: highway-env ``other_vehicles`` (0 = alone).
         steps: env-step budget (all envs together).
         seed: seeds the agent, the envs and the evaluation episodes.
@@ -83,6 +90,12 @@ class RunConfig:
         net: hidden layer sizes of actor and critic.
         record_signals: keep trackPos, speedX, damage of env 0 for every step.
         env_config: extra highway-env config entries.
+        paired: training episode ``k`` starts from a placement that depends on the
+            seed and ``k`` only (:class:`movemo.sim.envs.PairedEpisodes`), so the
+            URM and BRF runs of one seed meet the same opponent placements.
+        min_speed: [km/h] the speed variant of the criterion also asks the
+            evaluation episode's mean speed to be at least this; a run stops when
+            both criteria are met (0: the plain criterion only, as before).
     """
 
     reward: str = "urm"
@@ -101,11 +114,14 @@ class RunConfig:
     net: tuple = (256, 256)
     record_signals: bool = False
     env_config: tuple = ()
+    paired: bool = False
+    min_speed: float = 0.0
 
     def __post_init__(self) -> None:
         checks = [(self.reward in REWARDS, f"reward must be one of {REWARDS}"),
                   (self.algo in ALGOS, f"algo must be one of {ALGOS}"),
-                  (self.env == "racetrack", "env must be 'racetrack'"),
+                  (self.env in ENVS, f"env must be one of {ENVS}"),
+                  (self.min_speed >= 0, "min_speed must be >= 0"),
                   (self.opponents >= 0, "opponents must be >= 0"),
                   (self.steps > 0 and self.n_envs >= 1 and self.eval_every > 0,
                    "steps, n_envs and eval_every must be positive"),
@@ -119,23 +135,30 @@ class RunConfig:
         d = asdict(self)
         d["net"] = list(self.net)
         d["env_config"] = [list(kv) for kv in self.env_config]
+        for name, default in _LATER_FIELDS.items():
+            if d[name] == default:
+                del d[name]
         return d
 
 
 # ---------------------------------------------------------------- construction
-def make_env(config: RunConfig, model: Any, seed: int | None, training: bool = True):
+def make_env(config: RunConfig, model: Any, seed: int | None, training: bool = True,
+             env_index: int = 0):
     """racetrack -> TORCS signals -> monitor (active for URM) -> BRF (active for BRF).
 
     Whatever the arm, every step's info carries both rewards: ``info["movemo"]``
     (the monitor) and ``info["brf"]``. Evaluation envs keep the env's reward
-    (both passive): evaluation reads the two rewards from ``info``.
+    (both passive): evaluation reads the two rewards from ``info``. A paired run's
+    training envs seed each episode from the run's seed (``PairedEpisodes``).
     """
-    from movemo.sim.envs import make_racetrack_env
+    from movemo.sim.envs import PairedEpisodes, make_racetrack_env
     from movemo.train.brf import BRFWrapper
     from movemo.train.monitoring import monitor_wrapper
 
-    env = make_racetrack_env(opponents=config.opponents, seed=seed,
-                             config=dict(config.env_config) or None)
+    env: Any = make_racetrack_env(opponents=config.opponents, seed=seed, track=config.env,
+                                  config=dict(config.env_config) or None)
+    if training and config.paired:
+        env = PairedEpisodes(env, config.seed, env_index)
     if not training:
         # highway-env truncates racetrack episodes after 300 s (1500 steps); K laps
         # at a modest speed need longer: eval_max_steps is the evaluation's own cap.
@@ -230,12 +253,13 @@ def _make_callback_class():
                 if done:
                     off = abs(float(sig["trackPos"])) > 1.0
                     run.stats.record_episode(self.ep_urm[i], self.ep_brf[i],
-                                             self.ep_crash[i], off)
+                                             self.ep_crash[i], off, float(info.get("laps", 0.0)))
                     self.ep_urm[i] = self.ep_brf[i] = 0.0
                     self.ep_crash[i] = False
             run.progress_update(self.num_timesteps)
             if self.num_timesteps >= run.next_eval:
-                return not run.evaluate_and_checkpoint(self.model, self.num_timesteps)
+                return not run.evaluate_and_checkpoint(self.model, self.num_timesteps,
+                                                       self.training_env)
             return True
 
     return CriterionCallback
@@ -256,17 +280,25 @@ class _Run:
         self.stats = TrainingStats()
         self.evals: list[dict] = []
         self.reached_at: dict | None = None
+        self.speed_reached_at: dict | None = None  # the speed variant (min_speed)
+        self.stats_at_criterion: dict | None = None  # Table-I statistics when reached
         self.elapsed = 0.0
+        self.cpu_elapsed = 0.0  # [s] CPU time of the earlier parts of a resumed run
         self.next_eval = config.eval_every
         self.trace: list | None = [] if config.record_signals else None
         self.eval_env = make_env(config, self.model_rm, seed=None, training=False)
         self.detector = CriterionDetector(config.laps)
         self._t0 = time.perf_counter()
+        self._cpu0 = time.process_time()
         self._progress = _Progress(config) if progress else None
 
     # -- time and progress
     def wall(self) -> float:
         return self.elapsed + time.perf_counter() - self._t0
+
+    def cpu(self) -> float:
+        """CPU time of this process for the run: on a shared machine, the rate to plan with."""
+        return self.cpu_elapsed + time.process_time() - self._cpu0
 
     def progress_start(self, step: int) -> None:
         if self._progress:
@@ -292,25 +324,33 @@ class _Run:
                                     seed=self.config.seed + 100_000 + len(self.evals),
                                     keep_trace=keep_trace)
         record = {"step": step, "episodes": self.stats.episodes, "wall_s": self.wall(),
-                  **ep.to_json()}
+                  "cpu_s": self.cpu(), **ep.to_json()}
         self.evals.append(record)
         return record
 
-    def evaluate_and_checkpoint(self, agent: Any, step: int) -> bool:
-        """Evaluate; checkpoint; True if the criterion is reached (stop training)."""
+    def evaluate_and_checkpoint(self, agent: Any, step: int, vec_env: Any = None) -> bool:
+        """Evaluate; checkpoint; True if the criteria are reached (stop training)."""
         while self.next_eval <= step:
             self.next_eval += self.config.eval_every
         record = self.evaluate(agent, step)
         if record["reached"] and self.reached_at is None:
             self.reached_at = record
-        self.save_checkpoint(agent, step)
-        return self.reached_at is not None
+            self.stats_at_criterion = self.stats.summary()
+        if (record["reached"] and self.speed_reached_at is None
+                and record["mean_speed"] >= self.config.min_speed):
+            self.speed_reached_at = record
+        self.save_checkpoint(agent, step, vec_env)
+        return self.done()
+
+    def done(self) -> bool:
+        """Both criteria met (they are one when ``min_speed`` is 0)."""
+        return self.reached_at is not None and self.speed_reached_at is not None
 
     # -- checkpoints
     def checkpoint_dir(self) -> Path | None:
         return None if self.outdir is None else self.outdir / "checkpoint"
 
-    def save_checkpoint(self, agent: Any, step: int) -> None:
+    def save_checkpoint(self, agent: Any, step: int, vec_env: Any = None) -> None:
         """Write the checkpoint of ``step``; the previous one stays valid until the end.
 
         The agent and the replay buffer go to new files named by the step, then
@@ -327,10 +367,14 @@ class _Run:
                                    "sha256": atomic_write(d / names["replay_buffer"],
                                                           agent.save_replay_buffer)}}
         state = {"format": CHECKPOINT_FORMAT, "config": self.config.to_json(), "step": step,
-                 "elapsed": self.wall(), "next_eval": self.next_eval, "stats": self.stats.to_json(),
+                 "elapsed": self.wall(), "cpu_elapsed": self.cpu(), "next_eval": self.next_eval,
+                 "stats": self.stats.to_json(),
                  "evals": self.evals, "reached_at": self.reached_at, "trace": self.trace,
                  "files": files, "model_sha256": self.model_sha256,
-                 "model_changes": self.model_changes, "rng": _rng_state(agent)}
+                 "model_changes": self.model_changes, "rng": _rng_state(agent),
+                 "speed_reached_at": self.speed_reached_at,
+                 "stats_at_criterion": self.stats_at_criterion,
+                 "episode_counters": _episode_counters(vec_env, self.config)}
         atomic_write(d / "state.json", lambda f: f.write(json.dumps(state).encode()))
         _remove_stale(d, keep={"state.json", *names.values()})
 
@@ -374,11 +418,19 @@ class _Run:
                                   SourcePos(str(d / "state.json"))) from None
         self.stats, self.trace = stats, trace
         self.evals, self.reached_at = state["evals"], state.get("reached_at")
+        self.stats_at_criterion = state.get("stats_at_criterion")
+        # a checkpoint of an older movemo (no speed variant): the two criteria were one
+        self.speed_reached_at = state.get("speed_reached_at", self.reached_at)
         self.elapsed, self.next_eval = state["elapsed"], state["next_eval"]
+        self.cpu_elapsed = float(state.get("cpu_elapsed", 0.0))
         # SB3's load reseeded every generator and the envs with the run's seed: the
         # first part's streams would start over. Continue them instead; the envs
         # (whose state is lost) start a fresh episode from a seed of their own.
         vec_env.seed(resume_seed(self.config.seed, int(state["step"])))
+        if self.config.paired and state.get("episode_counters"):
+            # paired envs continue their episode sequence (the lost episode starts again)
+            for i, k in enumerate(state["episode_counters"]):
+                vec_env.env_method("set_wrapper_attr", "episode", int(k), indices=[i])
         if state.get("rng") is not None:
             try:
                 _restore_rng(state["rng"], agent)
@@ -543,6 +595,13 @@ def _restore_rng(rng: dict, agent: Any) -> None:
     agent.action_space.np_random.bit_generator.state = rng["action_space"]
 
 
+def _episode_counters(vec_env: Any, config: RunConfig) -> list[int] | None:
+    """Each paired training env's next episode index; the lost episode is replayed."""
+    if vec_env is None or not config.paired:
+        return None
+    return [max(int(k) - 1, 0) for k in vec_env.env_method("get_wrapper_attr", "episode")]
+
+
 def _without_budget(config: dict) -> dict:
     # A run may be resumed with a larger (or smaller) step budget.
     return {k: v for k, v in config.items() if k != "steps"}
@@ -610,15 +669,15 @@ def train_run(config: RunConfig, outdir: str | Path | None = None,
     torch.set_num_threads(1)  # 2 threads made SB3 updates ~50x slower here (NOTES)
     outdir = None if outdir is None else Path(outdir)
     run = _Run(config, outdir, progress)
-    vec_env = DummyVecEnv([_env_factory(config, run.model_rm, config.seed + i)
+    vec_env = DummyVecEnv([_env_factory(config, run.model_rm, config.seed + i, i)
                            for i in range(config.n_envs)])
     vec_env.seed(config.seed)
     agent = run.load_checkpoint(vec_env, allow_model_change) if resume else None
     if agent is None:
         agent = make_agent(config, vec_env)
-    run._t0 = time.perf_counter()
+    run._t0, run._cpu0 = time.perf_counter(), time.process_time()
     done = agent.num_timesteps
-    if run.reached_at is None and done < config.steps:
+    if not run.done() and done < config.steps:
         callback = _make_callback_class()(run)
         try:
             agent.learn(config.steps - done, callback=callback, reset_num_timesteps=done == 0)
@@ -638,12 +697,23 @@ def train_run(config: RunConfig, outdir: str | Path | None = None,
     return result
 
 
-def _env_factory(config: RunConfig, model: Any, seed: int):
-    return lambda: make_env(config, model, seed=seed, training=True)
+def _env_factory(config: RunConfig, model: Any, seed: int, env_index: int):
+    return lambda: make_env(config, model, seed=seed, training=True, env_index=env_index)
+
+
+def _at_criterion(record: dict | None) -> dict | None:
+    """What a driver sees of the evaluation episode that met a criterion."""
+    if record is None:
+        return None
+    laps = float(record["laps"])
+    return {"step": record["step"], "episodes": record["episodes"],
+            "hours": record["wall_s"] / 3600.0, "mean_speed": record["mean_speed"],
+            "lap_time_s": record["steps"] * STEP_S / laps if laps > 0 else None}
 
 
 def _result(run: _Run, steps_done: int, final: dict) -> dict:
     reached = run.reached_at
+    stats = run.stats.summary()
     return {
         "config": run.config.to_json(),
         "reached": reached is not None,
@@ -652,8 +722,17 @@ def _result(run: _Run, steps_done: int, final: dict) -> dict:
         "hours_to_criterion": None if reached is None else reached["wall_s"] / 3600.0,
         "steps_done": steps_done,
         "wall_s": run.wall(),
+        "cpu_s": run.cpu(),
         "steps_per_s": run.stats.steps / max(run.wall(), 1e-9),
-        **run.stats.summary(),
+        **stats,
+        # Table I's statistics cover the training up to the (plain) criterion; a run
+        # that went on for the speed variant also reports them at its end (above).
+        **(run.stats_at_criterion or {}),
+        "stats_at_end": stats,
+        "at_criterion": _at_criterion(reached),
+        "speed_criterion": {"min_speed": run.config.min_speed,
+                            "reached": run.speed_reached_at is not None,
+                            **(_at_criterion(run.speed_reached_at) or {})},
         "final_eval": {"urm_return": final["urm_return"], "brf_return": final["brf_return"],
                        "laps": final["laps"], "reached": final["reached"],
                        "steps": final["steps"], "step": final["step"]},

@@ -30,7 +30,7 @@ from movemo.uppaal.xmltree import TextOrigin
 
 __all__ = [
     "UppaalError", "Name", "Number", "BoolConst", "UnOp", "BinOp", "Cond", "CallE", "Index", "Member",
-    "Assign", "IncDec", "TypeSpec", "VarDecl", "FuncDef", "Param", "ExprStmt", "DeclStmt", "If", "Return",
+    "Assign", "TypeSpec", "VarDecl", "FuncDef", "If", "Return",
     "Block", "Instantiation", "SystemDecl", "parse_c_expression", "parse_expr_list", "parse_declarations",
     "parse_select", "parse_sync", "parse_system", "parse_parameters", "parse_instantiations", "walk_nodes",
 ]
@@ -59,10 +59,6 @@ class Name:
 class Number:
     text: str
     pos: SourcePos
-
-    @property
-    def is_int(self) -> bool:
-        return self.text.isdigit()
 
 
 @dataclass(frozen=True)
@@ -126,13 +122,6 @@ class Assign:
 
 
 @dataclass(frozen=True)
-class IncDec:
-    op: str        # "++" or "--"
-    target: Any
-    pos: SourcePos
-
-
-@dataclass(frozen=True)
 class TypeSpec:
     base: str                      # int double bool clock chan void
     lo: Any = None                 # int[lo, hi]
@@ -146,31 +135,14 @@ class TypeSpec:
 
 @dataclass(frozen=True)
 class VarDecl:
+    """A declaration (also a local one, a statement) or a parameter (``ref``: ``int &x``)."""
+
     type: TypeSpec
     name: str
     dims: tuple                    # array dimensions (expressions)
     init: Any
     pos: SourcePos
-
-
-@dataclass(frozen=True)
-class Param:
-    type: TypeSpec
-    name: str
-    ref: bool
-    pos: SourcePos
-
-
-@dataclass(frozen=True)
-class ExprStmt:
-    expr: Any
-    pos: SourcePos
-
-
-@dataclass(frozen=True)
-class DeclStmt:
-    decls: tuple                   # VarDecl
-    pos: SourcePos
+    ref: bool = False
 
 
 @dataclass(frozen=True)
@@ -197,7 +169,7 @@ class Block:
 class FuncDef:
     ret: TypeSpec
     name: str
-    params: tuple                  # Param
+    params: tuple                  # VarDecl
     body: Block
     pos: SourcePos
 
@@ -269,8 +241,8 @@ params_: [param ("," param)*]
      | "(" expr ")"
 
 type: prefix_word* base_type ["[" expr "," expr "]"]
-?prefix_word: CONST | BROADCAST | URGENT | META
-?base_type: INT | DOUBLE | BOOL | CLOCK | CHAN | VOID
+!?prefix_word: "const" | "broadcast" | "urgent" | "meta"
+!?base_type: "int" | "double" | "bool" | "clock" | "chan" | "void"
 ?top: var_decls | function | ";"           -> empty
 var_decls: type var_item ("," var_item)* ";"
 var_item: NAME dim* [(ASSIGNOP) (expr | array_init)]
@@ -279,31 +251,17 @@ array_init: LBRACE [expr ("," expr)*] "}"
 function: type NAME "(" [param ("," param)*] ")" block
 param: type [AMP] NAME dim*
 inst: NAME ASSIGNOP NAME "(" [expr ("," expr)*] ")" ";"
-system_line: SYSTEM NAME ((COMMA | RELOP) NAME)* ";"
+system_line: "system" NAME ((COMMA | RELOP) NAME)* ";"
 sel_item: NAME ":" type
 
 block: LBRACE stmt* "}"
 ?stmt: block
      | SEMI                                -> empty_stmt
-     | IF "(" expr ")" stmt [ELSE stmt]    -> if_
-     | RETURN [expr] ";"                   -> return_
+     | "if" "(" expr ")" stmt ["else" stmt]  -> if_
+     | "return" [expr] ";"                 -> return_
      | type var_item ("," var_item)* ";"   -> decl_stmt
-     | expr ";"                            -> expr_stmt
+     | expr ";"
 
-IF: "if"
-ELSE: "else"
-RETURN: "return"
-SYSTEM: "system"
-CONST: "const"
-BROADCAST: "broadcast"
-URGENT: "urgent"
-META: "meta"
-INT: "int"
-DOUBLE: "double"
-BOOL: "bool"
-CLOCK: "clock"
-CHAN: "chan"
-VOID: "void"
 TRUE: "true"
 FALSE: "false"
 IMPLY: "imply"
@@ -411,6 +369,11 @@ def _chain(terms: list, ops: list[str], positions: list):
     return left
 
 
+def _incdec(op: str, target, pos: SourcePos) -> Assign:
+    """``n++`` / ``--n`` as the update it is: ``n += 1`` / ``n -= 1``."""
+    return Assign(op[0] + "=", target, Number("1", pos), pos)
+
+
 def _fail(msg: str, pos: SourcePos | None) -> NoReturn:
     raise UppaalError(msg, pos)
 
@@ -438,7 +401,7 @@ class _ToNodes(lark.visitors.Transformer_NonRecursive):
 
     def prefix(self, op, arg):
         text = _KEYWORD_OP.get(str(op), str(op))
-        return IncDec(text, arg, self.at(op)) if text in ("++", "--") else UnOp(text, arg, self.at(op))
+        return _incdec(text, arg, self.at(op)) if text in ("++", "--") else UnOp(text, arg, self.at(op))
 
     def assign(self, target, op, value):
         return Assign("=" if str(op) in ("=", ":=") else str(op), target, value, self.at(op))
@@ -458,7 +421,7 @@ class _ToNodes(lark.visitors.Transformer_NonRecursive):
         return CallE(str(fn), tuple(a for a in args if a is not None), self.at(fn))
 
     def postfix_op(self, target, op):
-        return IncDec(str(op), target, self.at(op))
+        return _incdec(str(op), target, self.at(op))
 
     def number(self, tok):
         return Number(str(tok), self.at(tok))
@@ -500,7 +463,7 @@ class _ToNodes(lark.visitors.Transformer_NonRecursive):
     def param(self, ty, amp, name, *dims):
         if dims:
             _fail("array parameters are not supported", self.at(name))
-        return Param(ty, str(name), amp is not None, self.at(name))
+        return VarDecl(ty, str(name), (), None, self.at(name), amp is not None)
 
     def empty(self, *_):
         return []
@@ -508,11 +471,12 @@ class _ToNodes(lark.visitors.Transformer_NonRecursive):
     def inst(self, name, op, template, *args):
         return Instantiation(str(name), str(template), tuple(a for a in args if a is not None), self.at(name))
 
-    def system_line(self, kw, *items):
+    @lark.v_args(inline=False, meta=True)
+    def system_line(self, meta, items):
         for sep in items[1::2]:
             if str(sep) != ",":
                 _fail("process priorities (`<` in the system line) are not supported", self.at(sep))
-        return kw, [(str(n), self.at(n)) for n in items[::2]]
+        return meta, [(str(n), self.at(n)) for n in items[::2]]
 
     def sel_item(self, name, ty):
         if ty.base != "int" or ty.lo is None:
@@ -526,20 +490,19 @@ class _ToNodes(lark.visitors.Transformer_NonRecursive):
     def empty_stmt(self, tok):
         return Block((), self.at(tok))
 
-    def if_(self, kw, c, then, _else, other):
-        return If(c, then, other, self.at(kw))
+    @lark.v_args(inline=False, meta=True)
+    def if_(self, meta, children):
+        c, then, other = children
+        return If(c, then, other, self.at(meta))
 
-    def return_(self, kw, value):
-        return Return(value, self.at(kw))
+    @lark.v_args(inline=False, meta=True)
+    def return_(self, meta, children):
+        return Return(children[0], self.at(meta))
 
     @lark.v_args(inline=False, meta=True)
     def decl_stmt(self, meta, children):
         ty, *items = children
-        return DeclStmt(tuple(make(ty) for make in items), self.at(meta))
-
-    @lark.v_args(inline=False, meta=True)
-    def expr_stmt(self, meta, children):
-        return ExprStmt(children[0], self.at(meta))
+        return Block(tuple(make(ty) for make in items), self.at(meta))  # each VarDecl a statement
 
 
 def _origin(text: str, base: TextOrigin | SourcePos) -> TextOrigin:
@@ -670,7 +633,7 @@ def parse_sync(text: str, base) -> tuple[str, str, SourcePos]:
     return str(name), str(direction), _at(origin, name)
 
 
-def parse_parameters(text: str, base) -> list[Param]:
+def parse_parameters(text: str, base) -> list[VarDecl]:
     """A template's parameter label: ``const int id, broadcast chan &step``."""
     return [p for p in _parse(text, base, "params_") if p is not None]
 

@@ -1,30 +1,12 @@
 """Write a movemo model as an UPPAAL network of timed automata (XML) plus its queries.
 
-The network keeps movemo's step semantics (SPEC section 3) exactly:
-
-- An ``Environment`` template picks every signal on a grid (``select i_x : int[a, b]``,
-  ``x = i_x * step``, clamped to the range as ``fmax(lo, fmin(hi, i_x * step))`` when its
-  ends are not multiples of the step, so that both ends are grid points), keeps the
-  previous values (``prev_x``) and advances the clocks (doubles, ``c = c + dt``), checks
-  the assumptions on a committed edge (values that break them lead to a dead end, so
-  they never reach the automata), then emits one
-  broadcast per *stage* (``event!``, ``event2!`` ...) and finally computes the
-  combined ``reward``.
-- One template per automaton; every edge receives its stage's channel (``event?``).
-  movemo's first-enabled-edge priority becomes guards that exclude every earlier
-  guard, and a self-loop taken when no edge is enabled keeps the reward up to date:
-  exactly one edge of every automaton is enabled at every step.
-- UPPAAL evaluates all guards of one broadcast before any update, movemo automaton
-  by automaton; an automaton whose guards read what an earlier automaton of the
-  current stage writes (variables, its location, its reward) starts a new stage.
-- Each automaton's reward is the double ``r_<Auto>``, set as the last update of every
-  edge, or, where it reads what a later automaton changes in the step, by the
-  environment after the last stage (SPEC 3.4: rewards follow every update);
-  ``Auto.Loc`` outside queries reads ``loc_<Auto>`` (the location's index).
-- Queries hold in post-step states only: ``A[] Environment.Idle imply (φ)``.
-
-Expressions are written after inlining (constants and functions expanded), with
-double literals and real division made explicit, so that the meaning is movemo's.
+A walker of the model's step program (:mod:`movemo.step`): an ``Environment`` template
+samples every signal on a grid, keeps the previous values, advances the clocks, checks the
+assumptions and emits one broadcast per *stage*; each automaton becomes a template whose
+edges receive its stage's channel, movemo's priority written as guards that exclude the
+earlier ones. docs/uppaal.md ("Exporting: the discretisation") says how each choice keeps
+the meaning of SPEC section 3; expressions are written after inlining, with double
+literals and real division made explicit.
 """
 
 from __future__ import annotations
@@ -39,10 +21,8 @@ from movemo.errors import ModelError
 from movemo.lang import expr as ex
 from movemo.lang.expr import BOOL, INT, REAL, Expr, reads
 from movemo.lang.model import Model
-from movemo.limits import MAX_EXPR_CHARS
+from movemo.limits import MAX_EXPR_CHARS, MAX_LITERAL_CHARS, exact_decimal
 from movemo.step import AdvanceClocks, Combined, RewardOf, Rewards, StepProgram, StepWalker, Switch
-from movemo.uppaal import names as un
-from movemo.uppaal.names import number_text
 
 __all__ = ["ExportError", "ExportResult", "export_model", "default_step", "DOCTYPE"]
 
@@ -76,6 +56,59 @@ def default_step(lo: Fraction, hi: Fraction) -> Fraction:
 
 
 _MAX_EXPORT_CHARS = 10 * MAX_EXPR_CHARS
+
+# Words UPPAAL reserves (its C-like language, its query language and its XML labels).
+UPPAAL_KEYWORDS = frozenset("""
+    int double bool clock chan const urgent broadcast meta void true false for while do if else
+    return typedef struct select guard sync assign process state commit init trans system imply
+    and or not forall exists sum default scalar priority deadlock string hybrid before_update
+    after_update progress switch case break continue import inf sup Pr simulate E A
+    abs fabs fmin fmax cos sin tanh sqrt exp pow log ln floor ceil round
+""".split())  # noqa: SIM905 (a word list reads best as words)
+
+
+def reward_var(automaton: str) -> str:
+    """The double variable holding an automaton's reward (exporter; importer heuristic)."""
+    return f"r_{automaton}"
+
+
+#: digits per literal where an exact constant is too long for one (movemo's and the
+#: import's limit is MAX_LITERAL_CHARS characters per numeric literal)
+_CHUNK_DIGITS = 30
+
+
+def _real_integer(n: int) -> str:
+    """``n >= 0`` as double literals that movemo folds back to exactly ``n``: one literal
+    when short, ``1.0e42`` for a power of ten, else a sum of ``c.0eK`` chunks."""
+    digits = str(n)
+    if len(digits) + 2 <= MAX_LITERAL_CHARS:
+        return f"{n}.0"
+    if digits.strip("0") == "1":
+        return f"1.0e{len(digits) - 1}"
+    terms = []
+    for end in range(len(digits), 0, -_CHUNK_DIGITS):
+        chunk = int(digits[max(0, end - _CHUNK_DIGITS):end])
+        if chunk:
+            terms.append(f"{chunk}.0e{len(digits) - end}")
+    return "(" + " + ".join(reversed(terms)) + ")"
+
+
+def number_text(v: Fraction, real: bool) -> str:
+    """A literal for ``v`` in UPPAAL's and movemo's syntax: ints as ints, reals always
+    with a decimal point.
+
+    An exact constant whose decimal is longer than one literal may be (a folded
+    ``0.09999999999999999999 ** 3``) is written as a quotient of sums of short
+    literals, which movemo's checker folds back to exactly ``v`` (FZ-5)."""
+    if v.denominator == 1 and not real:
+        return str(v.numerator)
+    dec = exact_decimal(v)
+    if dec is not None and len(dec.lstrip("-")) <= MAX_LITERAL_CHARS:
+        return f"({dec})" if v < 0 else dec
+    den = str(v.denominator) if len(str(v.denominator)) <= MAX_LITERAL_CHARS else _real_integer(v.denominator)
+    text = _real_integer(abs(v.numerator)) + ("" if v.denominator == 1 else f" / {den}")
+    return f"(-{text})" if v < 0 else f"({text})"
+
 
 
 class _Printer(ex.ExprWalker):
@@ -179,12 +212,12 @@ class _Names:
     reward_var: dict[str, str] = field(default_factory=dict)
     procs: dict[str, str] = field(default_factory=dict)
     total: str = "reward"
-    env: str = un.ENVIRONMENT
+    env: str = "Environment"
     notes: list[str] = field(default_factory=list)
 
     def fresh(self, want: str) -> str:
         name = want
-        while name in self.taken or name in un.UPPAAL_KEYWORDS:
+        while name in self.taken or name in UPPAAL_KEYWORDS:
             name += "_"
         self.taken.add(name)
         return name
@@ -329,23 +362,18 @@ def _label(kind: str, text: str, x: int, y: int) -> str:
     return f'<label kind="{kind}" x="{x}" y="{y}">{escape(text)}</label>'
 
 
-def _template(name: str, locations: list[tuple[str, str, str, str]], init: str,
-              transitions: list[dict], declaration: str = "") -> str:
-    """locations: (id, name, flag '' | 'committed' | 'urgent', invariant text)."""
+def _template(name: str, locations: list[tuple[str, str, str]], init: str, transitions: list[dict]) -> str:
+    """locations: (id, name, flag '' or 'committed'), laid out on a circle; self-loops get nails."""
     n = len(locations)
     radius = 0 if n == 1 else 120 + 40 * n
     coords = {}
-    for k, (lid, _, _, _) in enumerate(locations):
+    for k, (lid, _, _) in enumerate(locations):
         ang = 2 * math.pi * k / n - math.pi / 2
         coords[lid] = (round(radius * math.cos(ang)), round(radius * math.sin(ang)))
     out = [f"<template><name x=\"5\" y=\"5\">{escape(name)}</name>"]
-    if declaration:
-        out.append(f"<declaration>{escape(declaration)}</declaration>")
-    for lid, lname, flag, inv in locations:
+    for lid, lname, flag in locations:
         x, y = coords[lid]
         out.append(f'<location id="{lid}" x="{x}" y="{y}"><name x="{x - 20}" y="{y - 34}">{escape(lname)}</name>')
-        if inv:
-            out.append(_label("invariant", inv, x - 20, y + 17))
         if flag:
             out.append(f"<{flag}/>")
         out.append("</location>")
@@ -418,11 +446,7 @@ def _combined_reward_text(printed: str, model: Model, names: _Names) -> str:
 
 
 class _Exporter(StepWalker):
-    """One export: a walker of the model's step program (:mod:`movemo.step`). The clocks
-    advance on the environment's sampling edges, each automaton's switch becomes its
-    template (its stage's channel; priority as guards excluding the earlier ones), the
-    rewards are the last update of every edge or, deferred, the environment's after the
-    last stage, and the combined reward is the environment's last update."""
+    """One export, walking the model's step program (see the module docstring)."""
 
     def __init__(self, model: Model, props, steps):
         self.m = model
@@ -468,17 +492,17 @@ class _Exporter(StepWalker):
             nm.declare(c)
         for a in m.automata:
             nm.procs[a.name] = nm.declare(a.name) if a.name not in nm.mapping else nm.mapping[a.name]
-        nm.env = nm.fresh(un.ENVIRONMENT)
+        nm.env = nm.fresh("Environment")
         nm.total = nm.fresh("reward")
         for s in m.signals:
             if s.name in self.prev_signals:
-                nm.prev[s.name] = nm.fresh(un.prev_var(s.name))
+                nm.prev[s.name] = nm.fresh(f"prev_{s.name}")
         for a in m.automata:
-            nm.reward_var[a.name] = nm.fresh(un.reward_var(nm.procs[a.name]))  # the import looks for r_<Process>
+            nm.reward_var[a.name] = nm.fresh(reward_var(nm.procs[a.name]))  # the import looks for r_<Process>
             if a.name in self.loc_autos:
-                nm.loc_var[a.name] = nm.fresh(un.location_var(a.name))
+                nm.loc_var[a.name] = nm.fresh(f"loc_{a.name}")
         self.channels = [nm.fresh("event" if i == 0 else f"event{i + 1}") for i in range(len(self.stages))]
-        self.selects = {el.key: nm.fresh(un.select_var(el.key)) for el in m.signal_elements}
+        self.selects = {el.key: nm.fresh("i_" + el.key.replace("[", "_").replace("]", "")) for el in m.signal_elements}
 
     # declarations
     def declarations(self) -> str:
@@ -542,7 +566,7 @@ class _Exporter(StepWalker):
                     break  # later edges can never be taken
             if not earlier or earlier[-1] != "true":  # the stay loop keeps the reward up to date
                 trans.append(self._edge(sw, ids, case.location, case.location, _and_not("true", earlier), [], channel))
-        locs = [(ids[l], l, "", "") for l in sw.locations]
+        locs = [(ids[l], l, "") for l in sw.locations]
         self.templates.append(_template(nm.process(sw.automaton), locs, ids[sw.locations[sw.initial]], trans))
 
     def _edge(self, sw: Switch, ids, src: int, dst: int, guard: str, updates: list[str], channel: str) -> dict:
@@ -591,20 +615,20 @@ class _Exporter(StepWalker):
         return ",\n".join(selects), ",\n".join(assigns + self.clock_updates)
 
     def environment(self) -> str:
-        locs = [("e_start", "Start", "", ""), ("e_idle", "Idle", "", ""), ("e_sampled", "Sampled", "committed", "")]
+        locs = [("e_start", "Start", ""), ("e_idle", "Idle", ""), ("e_sampled", "Sampled", "committed")]
         trans = []
         for src, first in (("e_start", True), ("e_idle", False)):
             sel, asg = self._sampling(first)
             trans.append({"source": src, "target": "e_sampled", "select": sel, "assignment": asg})
         cur = "e_sampled"
         if self.program.assumptions:
-            locs.append(("e_checked", "Checked", "committed", ""))
+            locs.append(("e_checked", "Checked", "committed"))
             guard = " && ".join(self.p.walk(a) for a in self.program.assumptions)
             trans.append({"source": cur, "target": "e_checked", "guard": guard})
             cur = "e_checked"
         for i, ch in enumerate(self.channels):
             nxt = f"e_stage{i + 1}"
-            locs.append((nxt, f"Stage{i + 1}", "committed", ""))
+            locs.append((nxt, f"Stage{i + 1}", "committed"))
             trans.append({"source": cur, "target": nxt, "synchronisation": f"{ch}!"})
             cur = nxt
         trans.append({"source": cur, "target": "e_idle",
@@ -615,17 +639,15 @@ class _Exporter(StepWalker):
     def queries(self) -> list[tuple[str, str]]:
         env_idle = f"{self.names.env}.Idle"
         out = []
-        for p in self.props:
+        for p in self.props:  # of EXPORTED_KINDS (checked when the export began)
             body = self.q.walk(p.body)
             if p.kind == "A[]":
                 out.append((f"A[] {env_idle} imply {body}", p.description or p.text))
             elif p.kind == "E<>":
                 out.append((f"E<> {env_idle} && {body}", p.description or p.text))
-            elif p.kind in ("sup", "inf"):  # over post-step states only, as movemo's (SPEC 4)
+            else:  # sup, inf: over post-step states only, as movemo's (SPEC 4)
                 cond = env_idle if isinstance(p.body, ex.BoolLit) and p.body.value else f"{env_idle} && {body}"
                 out.append((f"{p.kind}{{{cond}}}: {self.q.walk(p.target)}", p.description or p.text))
-            else:
-                raise ExportError(_UNEXPORTED_QUERY.format(kind=p.kind, text=p.text), p.pos)
         for inv in self.program.invariants:
             where = f"{self.names.process(inv.automaton)}.{inv.location}"
             out.append((f"A[] ({env_idle} && {where}) imply {self.q.walk(inv.expr)}",

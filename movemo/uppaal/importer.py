@@ -1,13 +1,9 @@
 """Read an UPPAAL model (XML) into a movemo model (YAML) and its queries into a property file.
 
-The subset (docs/uppaal.md): global and template declarations of int (``int[lo,hi]``),
-double, bool, clock, const and broadcast channels; one *environment* process that
-emits the per-step broadcast(s) and assigns the signals (from ``select`` values, or
-named in the mapping file); every other process is a reward automaton whose edges all
-receive a step channel (``event?``): each becomes a movemo edge tried at every step.
-Guards, assignments (``:=``/``=``, ``+=``, ``++``) and C-like functions (locals,
-``if/else``, ``return``; run symbolically) become movemo expressions. Everything else
-is an error at its place in the XML, never dropped silently.
+The subset and how each construct maps (docs/uppaal.md): one *environment* process emits the
+step broadcast(s) and samples the signals; every other process is a reward automaton whose
+edges receive a step channel. Everything outside the subset is an error at its place in the
+XML, never dropped silently.
 """
 
 from __future__ import annotations
@@ -16,24 +12,27 @@ import re
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
+from io import StringIO
 from pathlib import Path
+from typing import Any
+
+from ruamel.yaml import YAML
+from ruamel.yaml.comments import CommentedMap, CommentedSeq
+from ruamel.yaml.scalarstring import DoubleQuotedScalarString as Q
 
 from movemo.errors import ModelError, SourcePos
 from movemo.lang.checker import RESERVED
 from movemo.lang.expr import At, Var
 from movemo.lang.model import Model
 from movemo.uppaal import clike
-from movemo.uppaal.clike import FuncDef, Name, UppaalError, VarDecl
-from movemo.uppaal.environment import EnvironmentAnalysis, no_stochastic, strip_index
+from movemo.uppaal.clike import BinOp, FuncDef, Name, UppaalError, VarDecl
+from movemo.uppaal.exporter import reward_var
 from movemo.uppaal.mapping import Mapping
-from movemo.uppaal.names import reward_var
-from movemo.uppaal.output import build_model, nondeterminism_notes, to_yaml
-from movemo.uppaal.queries import parse_query_file, translate_query
+from movemo.uppaal.queries import LIVENESS_NOTE, parse_query_file, translate_query
 from movemo.uppaal.translate import TRUE, Sym, SymbolicState, Translator, Val, literal, names_read
 from movemo.uppaal.xmltree import XNode, parse_xml, parsed
 
 __all__ = ["ImportResult", "import_uppaal", "imports_uppaal"]
-
 
 
 @dataclass
@@ -82,16 +81,15 @@ class _Proc:
     tname: str
     pos: SourcePos
     args: tuple = ()          # instantiation arguments (clike expressions)
-    params: tuple = ()        # the template's Param list
+    params: tuple = ()        # the template's parameters (clike.VarDecl)
 
 
-class _Importer(EnvironmentAnalysis):
-    """One import: reads the XML, declares the names, analyses the environment, translates the
-    reward automata (``run``); the results are in its fields, turned into a model by
-    :func:`~movemo.uppaal.output.build_model` and :func:`~movemo.uppaal.output.to_yaml`."""
+class _Importer:
+    """One import: reads the XML, declares the names, reads the environment process (what it
+    tells about the signals, clocks, assumptions, the combined reward, the step's channels and
+    duration), translates the reward automata (``run``); :func:`_build_model` makes the model."""
 
     def __init__(self, root: XNode, file: str, mapping: Mapping, name: str | None):
-        super().__init__()
         self.root, self.file, self.map = root, file, mapping
         self.name = name or Path(file).stem
         self.notes: list[str] = []
@@ -109,6 +107,19 @@ class _Importer(EnvironmentAnalysis):
         self.procs: dict[str, _Proc] = {}
         self.env_writes: dict[str, list] = {}
         self._selects: dict[int, set[str]] = {}
+        self.env_clocks: set[str] = set()
+        self.env_vars: dict[str, clike.VarDecl] = {}
+        self.env_locs: set[str] = set()
+        self.env_post_locs: set[str] = set()
+        self.signals: dict[str, dict] = {}      # uppaal name -> {name, shape, pos, ranges, lo, hi}
+        self.clocks: list[tuple[str, SourcePos]] = []
+        self.assumptions: list[tuple[Val, SourcePos]] = []
+        self.combined: tuple[Any, SourcePos, str] | None = None
+        self.combined_names: set[str] = set()
+        self.channels: list[str] = []
+        self.dt: Fraction | None = None
+        self.env_rewards: dict[str, tuple] = {}  # automaton -> (value, pos): rewards set after the last stage
+        self.liveness: list[str] = []  # the kinds of liveness queries met (A<>, E[], -->)
 
     # -- names ----------------------------------------------------------------------
     def _movemo_name(self, want: str, owner: str | None = None) -> str:
@@ -202,9 +213,11 @@ class _Importer(EnvironmentAnalysis):
                     raise UppaalError(f"location label {lab.attrib.get('kind')!r} is not supported", lab.pos)
         for tr in t.findall("transition"):
             for lab in tr.findall("label"):
-                if lab.attrib.get("kind") not in ("select", "guard", "synchronisation", "assignment", "comments",
-                                                  "testcode") and lab.text.strip():
-                    raise UppaalError(f"transition label {lab.attrib.get('kind')!r} is not supported "
+                kind = lab.attrib.get("kind")
+                # a probability or rate label marks stochastic semantics even when it is empty
+                if kind in ("probability", "exponentialrate") or (lab.text.strip() and kind not in (
+                        "select", "guard", "synchronisation", "assignment", "comments", "testcode")):
+                    raise UppaalError(f"transition label {kind!r} is not supported "
                                       "(stochastic and hybrid semantics are outside movemo's)", lab.pos)
 
     def _processes(self, system, templates) -> None:
@@ -478,7 +491,6 @@ class _Importer(EnvironmentAnalysis):
         if sel is not None and sel.text.strip():
             raise UppaalError("select on a reward automaton's edge is not supported (nondeterministic choice)",
                               sel.text_pos)
-        no_stochastic(t)
         sync = self._sync(t)
         if self.env is not None:
             if sync is None:
@@ -549,7 +561,7 @@ class _Importer(EnvironmentAnalysis):
                               f"({', '.join(a.name for a in self.autos)})", SourcePos(self.map.file))
         for a in self.autos:
             spec = self.map.rewards.get(a.name)
-            if spec is None and a.name in getattr(self, "env_rewards", {}):
+            if spec is None and a.name in self.env_rewards:
                 self._env_reward(a)
                 continue
             if spec is None:
@@ -632,6 +644,283 @@ class _Importer(EnvironmentAnalysis):
             raise UppaalError(f"process {proc} has no location or local variable {fld!r}", pos)
         return self.tr.sym_value(sym, fld, pos, True)
 
+    # -- the environment process ------------------------------------------------------
+    def _edges(self, p) -> list[XNode]:
+        return p.template.findall("transition")
+
+    def _sync(self, t: XNode) -> tuple[str, str, SourcePos] | None:
+        return parsed(t.label("synchronisation"), clike.parse_sync)
+
+    def _constant(self, node, what: str) -> Fraction | bool:
+        """The exact value of a constant expression, folded by the translator over the
+        constants declared so far (UPPAAL's int division truncates, as in C)."""
+        try:
+            v = Translator(lambda name, proc: self.consts.get(name)).expr(node, None)
+        except UppaalError as e:
+            raise UppaalError(f"{what} must be a constant expression: {e.message}", e.pos) from None
+        if v.const is None:
+            raise UppaalError(f"{what} must be a constant expression", getattr(node, "pos", None))
+        return v.const
+
+    def _analyse_environment(self) -> None:
+        for name in self.map.signals:
+            if name not in self.globals:
+                raise UppaalError(f"the mapping names signal {name!r}, which is no global variable of the model",
+                                  SourcePos(self.map.file))
+        if self.env is None:
+            self._finish_signals()
+            self._choose_dt(None, None)
+            return
+        env = self.env
+        locs = {l.attrib.get("id", ""): l for l in env.template.findall("location")}
+        if env.template.ref("init") not in locs:
+            raise UppaalError(f"environment template {env.tname} has no initial location", env.template.pos)
+        self.env_init = env.template.ref("init")
+        names = {lid: (n.text.strip() if (n := l.find("name")) is not None else lid) for lid, l in locs.items()}
+        self.env_locs = set(names.values())
+        step_clock: dict[str, Fraction] = {}
+        period: Fraction | None = None
+        emitting: list[tuple[str, XNode]] = []
+        sampling_note = False
+        guards: list = []
+        for t in self._edges(env):
+            src = t.ref("source")
+            sel_vars = {n: (self._constant(lo, "a select bound"), self._constant(hi, "a select bound"))
+                        for n, lo, hi, _pos in parsed(t.label("select"), clike.parse_select, [])}
+            sync = self._sync(t)
+            if sync is not None:
+                ch, direction, spos = sync
+                sym = self.globals.get(ch)
+                if sym is None or sym.kind != "chan":
+                    raise UppaalError(f"unknown channel {ch!r}", spos)
+                if not sym.value:
+                    raise UppaalError(f"channel {ch} is not a broadcast channel: movemo's step reaches every "
+                                      "automaton at once (declare it `broadcast chan`)", spos)
+                if direction != "!":
+                    raise UppaalError("the environment may only emit (!) the step channels", spos)
+                emitting.append((ch, t))
+            samples = False
+            seen_signals: set[str] = set()
+            for item in parsed(t.label("assignment"), clike.parse_expr_list, []):
+                kind = self._env_assignment(item, sel_vars, seen_signals, src == self.env_init, step_clock)
+                if kind == "signal":
+                    samples = True
+                if kind == "period":
+                    period = self._period(t, item, period)
+            if samples and sync is not None:
+                sampling_note = True
+            guards.append((t, sel_vars))
+        for t, sel_vars in guards:  # after every assignment: prev variables are known by now
+            guard = t.label("guard")
+            if guard is not None and guard.text.strip():
+                self._env_guard(guard, sel_vars, t)
+        self.channels = self._channel_order(emitting)
+        if not self.channels:
+            raise UppaalError(f"environment {env.name} emits no channel", env.pos)
+        if sampling_note:
+            self.notes.append("the environment assigns signals on the edge that emits the step: UPPAAL evaluates "
+                              "the receivers' guards before that update (on the previous values); movemo reads this "
+                              "step's values, the intent of the paper's Fig. 1")
+        self._post_step_locations(env, emitting, names)
+        self._finish_signals()
+        self._choose_dt(step_clock, period)
+
+    def _env_assignment(self, item, sel_vars, seen_signals, first: bool, step_clock) -> str:
+        if not isinstance(item, clike.Assign) or item.op != "=":
+            raise UppaalError("the environment's updates must be plain assignments `x = ...`", item.pos)
+        tgt = item.target
+        index = None
+        if isinstance(tgt, clike.Index):
+            index = self._constant(tgt.index, "a signal index")
+            tgt = tgt.base
+        if not isinstance(tgt, Name):
+            raise UppaalError("unsupported assignment target", item.pos)
+        name = tgt.id
+        if name in self.env_clocks:
+            if not (isinstance(item.value, clike.Number) and Fraction(item.value.text) == 0):
+                raise UppaalError(f"the environment's clock {name} may only be reset to 0", item.pos)
+            return "period"
+        if name in self.signals:
+            key = name if index is None else (name, int(index))
+            seen_signals.add(key)
+            if name in self.map.signals:
+                return "signal"
+            vals = _sample_range(item.value, sel_vars, self._constant)
+            if vals is None:
+                raise UppaalError(f"the environment assigns signal {name} from something other than a select value "
+                                  "(a*i + b, optionally clamped with fmin/fmax): give its range in the mapping file",
+                                  item.value.pos)
+            key_index = int(index) if index is not None else None
+            rng = self.signals[name]["ranges"].setdefault(key_index, [min(vals), max(vals)])
+            rng[0], rng[1] = min(rng[0], *vals), max(rng[1], *vals)
+            return "signal"
+        src = strip_index(item.value)
+        if isinstance(src, Name) and src.id in self.signals:
+            self._declare_prev(name, src.id, item)
+            key = src.id if src is item.value else (src.id, int(self._constant(item.value.index, "i")))
+            if first and key not in seen_signals:
+                raise UppaalError(f"{name} = {src.id} on the first step must follow the assignment of {src.id} "
+                                  "(movemo's prev(x) is x at the first step)", item.pos)
+            if not first and key in seen_signals:
+                raise UppaalError(f"{name} = {src.id} must come before {src.id} is assigned: {name} holds the "
+                                  "previous step's value", item.pos)
+            return "prev"
+        if name in self.env_vars:
+            v = item.value
+            if (isinstance(v, BinOp) and v.op == "+" and isinstance(v.left, Name) and v.left.id == name):
+                try:
+                    k = self._constant(v.right, "a clock increment")
+                except UppaalError:
+                    k = None
+                if k is not None and not isinstance(k, bool):
+                    if name in self.combined_names:
+                        raise UppaalError(f"{name} is both a step clock and the combined reward", item.pos)
+                    self._declare_step_clock(name)
+                    step_clock[name] = Fraction(k)
+                    return "clock"
+            auto = self._reward_owner(name)
+            if auto is not None:
+                self._declare_env_reward(name, auto, item)
+                return "reward"
+            self._declare_combined(name, item)
+            return "combined"
+        raise UppaalError(f"the environment assigns {name}: movemo environments only sample signals (from select "
+                          "or as named in the mapping), keep their previous values, advance clocks (c = c + dt) and "
+                          "compute the combined reward", item.pos)
+
+    def _declare_prev(self, name: str, signal: str, item) -> None:
+        sym = self.globals.get(name)
+        if sym is not None and sym.kind == "prev":
+            return
+        sig = self.signals[signal]
+        self.globals[name] = Sym("prev", self.globals[signal].ty, sig["name"], shape=sig["shape"])
+
+    def _declare_step_clock(self, name: str) -> None:
+        if self.globals.get(name) is not None and self.globals[name].kind == "clock":
+            return
+        d = self.env_vars[name]
+        mname = self._movemo_name(name)
+        self.globals[name] = Sym("clock", "real", mname)
+        self.clocks.append((mname, d.pos))
+
+    def _reward_owner(self, name: str) -> str | None:
+        """The reward automaton whose reward variable ``r_<Process>`` the environment computes.
+
+        movemo's export sets a reward after the last stage when it reads what a later
+        automaton changes in the step (SPEC 3.4: rewards follow every update)."""
+        return next((p for p, proc in self.procs.items() if proc is not self.env and reward_var(p) == name), None)
+
+    def _declare_env_reward(self, name: str, auto: str, item) -> None:
+        self.env_rewards[auto] = (item.value, item.pos)
+        self.globals[name] = Sym("reward", "real", auto)
+
+    def _declare_combined(self, name: str, item) -> None:
+        if self.combined is not None and self.combined[2] != name:
+            raise UppaalError(f"the environment computes both {self.combined[2]} and {name}: only one combined "
+                              "reward is supported", item.pos)
+        self.combined_names = {name}
+        self.globals[name] = Sym("combined", "real", "reward")
+        self.combined = (item.value, item.pos, name)
+
+    def _period(self, t: XNode, item, period):
+        g = t.label("guard")
+        if g is None:
+            raise UppaalError("the environment resets its clock without a guard: the period of a step is unknown",
+                              item.pos)
+        value = None
+        for atom in _conjuncts(clike.parse_c_expression(g.text, g.origin)):
+            if isinstance(atom, BinOp) and atom.op in ("==", ">=") and isinstance(atom.left, Name) and \
+                    atom.left.id in self.env_clocks:
+                value = Fraction(self._constant(atom.right, "a clock bound"))
+        if value is None or value <= 0:
+            raise UppaalError("the environment's clock guard must be `t == T` or `t >= T` with T > 0 "
+                              "(the period of one step)", g.text_pos)
+        if period is not None and period != value:
+            raise UppaalError(f"the environment uses two periods ({period} and {value})", g.text_pos)
+        return value
+
+    def _env_guard(self, g: XNode, sel_vars, t) -> None:
+        atoms = _conjuncts(clike.parse_c_expression(g.text, g.origin))
+        rest = [a for a in atoms
+                if not (isinstance(a, BinOp) and isinstance(a.left, Name) and a.left.id in self.env_clocks)]
+        for a in rest:
+            if any(isinstance(n, Name) and n.id in sel_vars for n in clike.walk_nodes(a)):
+                raise UppaalError("an environment guard reading select values is not supported: check the sampled "
+                                  "signals on a following committed edge (it becomes an assumption)", a.pos)
+            v = self.tr.expr(a, None)
+            self.tr.want_bool(v, a.pos, "an environment guard")
+            self.assumptions.append((v, a.pos))
+
+    def _channel_order(self, emitting) -> list[str]:
+        out, seen_locs, stack = [], set(), [self.env_init]
+        by_src: dict[str, list[XNode]] = {}
+        for t in self._edges(self.env):
+            by_src.setdefault(t.ref("source"), []).append(t)
+        while stack:  # depth first from the initial location, edges in file order
+            lid = stack.pop()
+            if lid in seen_locs:
+                continue
+            seen_locs.add(lid)
+            for t in by_src.get(lid, []):
+                s = self._sync(t)
+                if s and s[0] not in out:
+                    out.append(s[0])
+            stack.extend(reversed([t.ref("target") for t in by_src.get(lid, [])]))
+        return out
+
+    def _post_step_locations(self, env: _Proc, emitting, names) -> None:
+        last = self.channels[-1]
+        frontier = [t.ref("target") for ch, t in emitting if ch == last]
+        locs = {l.attrib.get("id"): l for l in env.template.findall("location")}
+        seen = set()
+        while frontier:
+            lid = frontier.pop()
+            if lid in seen:
+                continue
+            seen.add(lid)
+            for t in self._edges(env):
+                if t.ref("source") == lid and self._sync(t) is None and \
+                        t.label("select") is None and locs[lid].find("committed") is not None:
+                    frontier.append(t.ref("target"))
+        self.env_post_locs = {names[l] for l in seen if locs[l].find("committed") is None
+                              and locs[l].find("urgent") is None}
+
+    def _finish_signals(self) -> None:
+        for uname, s in self.signals.items():
+            if uname in self.map.signals:
+                s["lo"], s["hi"] = self.map.signals[uname]
+                continue
+            if not s["ranges"]:
+                raise UppaalError(f"signal {uname}: no range (give it in the mapping file: "
+                                  f"signals: {{{uname}: [lo, hi]}})", s["pos"])
+            if s["shape"]:
+                missing = [i for i in range(s["shape"]) if i not in s["ranges"]]
+                if missing:
+                    raise UppaalError(f"the environment never assigns {uname}[{missing[0]}]: give the range of "
+                                      f"{uname} in the mapping file", s["pos"])
+                los = {tuple(r) for r in s["ranges"].values()}
+                if len(los) > 1:
+                    self.notes.append(f"the elements of {uname} have different ranges; movemo uses their hull")
+            s["lo"] = min(r[0] for r in s["ranges"].values())
+            s["hi"] = max(r[1] for r in s["ranges"].values())
+
+    def _choose_dt(self, step_clock, period) -> None:
+        candidates = set((step_clock or {}).values())
+        if period is not None:
+            candidates.add(period)
+        if self.map.dt is not None:
+            candidates.add(self.map.dt)
+        if len(candidates) > 1:
+            raise UppaalError(f"conflicting step durations {sorted(map(str, candidates))} (clock increments, the "
+                              "environment's period, the mapping's dt)", self.env.pos if self.env else None)
+        if not candidates and self.clocks:
+            raise UppaalError("the model has clocks but the duration of a step is unknown: give the environment a "
+                              "period (invariant t <= T, guard t == T, reset t = 0) or `dt:` in the mapping",
+                              self.clocks[0][1])
+        self.dt = candidates.pop() if candidates else Fraction(1)
+
+
+
 
 def _const_sym(base: str, name: str, v: Fraction | bool, not_int: str, pos: SourcePos) -> Sym:
     """A constant of UPPAAL type ``base`` (bool, int or double), inlined where it is read."""
@@ -665,6 +954,212 @@ def _assignment_order(writes: dict[str, Val], pos: SourcePos) -> list[str]:
         del pending[k]
     return out
 
+def strip_index(v):
+    return v.base if isinstance(v, clike.Index) else v
+
+
+def _conjuncts(e) -> list:
+    if isinstance(e, BinOp) and e.op == "&&":
+        return _conjuncts(e.left) + _conjuncts(e.right)
+    return [e]
+
+
+def _affine(node, sel: dict, const) -> tuple[str, Fraction, Fraction] | None:
+    """``node`` as a*i + b in one select variable i: (i, a, b), or None."""
+    if isinstance(node, Name) and node.id in sel:
+        return node.id, Fraction(1), Fraction(0)
+    if not (isinstance(node, BinOp) and node.op in ("*", "/", "+", "-")):
+        return None
+    l, r = _affine(node.left, sel, const), _affine(node.right, sel, const)
+    try:
+        lc = None if l else Fraction(const(node.left, "x"))
+        rc = None if r else Fraction(const(node.right, "x"))
+    except (UppaalError, TypeError):
+        return None
+    if node.op == "*" and l and rc is not None:
+        return l[0], l[1] * rc, l[2] * rc
+    if node.op == "*" and r and lc is not None:
+        return r[0], r[1] * lc, r[2] * lc
+    if node.op == "/" and l and rc:
+        return l[0], l[1] / rc, l[2] / rc
+    if node.op in "+-" and l and rc is not None:
+        return l[0], l[1], l[2] + rc if node.op == "+" else l[2] - rc
+    if node.op == "+" and r and lc is not None:
+        return r[0], r[1], r[2] + lc
+    if node.op == "-" and r and lc is not None:
+        return r[0], -r[1], lc - r[2]
+    return None
+
+
+def _sample_range(node, sel, const) -> tuple[Fraction, Fraction] | None:
+    """The values a sampled signal takes: a*i + b over i's select range, clamped by fmin/fmax."""
+    aff = _affine(node, sel, const)
+    if aff is not None:
+        i, a, b = aff
+        lo, hi = sel[i]
+        return min(a * lo + b, a * hi + b), max(a * lo + b, a * hi + b)
+    if isinstance(node, clike.CallE) and node.fn in ("fmin", "fmax") and len(node.args) == 2:
+        for c_node, e_node in (node.args, node.args[::-1]):
+            try:
+                c = Fraction(const(c_node, "a bound"))
+            except (UppaalError, TypeError):
+                continue
+            r = _sample_range(e_node, sel, const)
+            if r is None:
+                return None
+            f = min if node.fn == "fmin" else max
+            return f(r[0], c), f(r[1], c)
+    return None
+
+
+def _build_model(imp) -> tuple[Model, CommentedMap]:
+    """Check the translation with movemo's builder, positions pointing into the XML, and
+    lay out the same content as a YAML document (written by :func:`_to_yaml`)."""
+    from movemo.lang.build import ModelBuilder
+
+    _widen_int_variables(imp)
+    b = ModelBuilder(imp.name, source=imp.file, description=f"imported from UPPAAL ({Path(imp.file).name})")
+    b.set_dt(imp.dt)
+    doc = CommentedMap()
+    doc["movemo"], doc["name"] = 1, imp.name
+    doc["description"] = f"imported from UPPAAL ({Path(imp.file).name}) by movemo import-uppaal"
+    doc["dt"] = _yaml_number(imp.dt)
+    constants, signals, variables = CommentedMap(), CommentedMap(), CommentedMap()
+    for name, v, pos in imp.constants:
+        b.constant(name, v, pos=pos)
+        constants[name] = _yaml_number(v)
+    for s in imp.signals.values():
+        b.signal(s["name"], s["lo"], s["hi"], shape=s["shape"], pos=s["pos"])
+        rng = _flow([_yaml_number(s["lo"]), _yaml_number(s["hi"])])
+        signals[s["name"]] = _flow_map(shape=s["shape"], range=rng) if s["shape"] else rng
+    for v, pos in imp.assumptions:
+        b.assume(v.text, pos=pos)
+    for name, ty, init, rng, pos in imp.variables:
+        b.variable(name, ty, init, range=rng, pos=pos)
+        variables[name] = _flow_map(type=ty, init=init if isinstance(init, bool) else _yaml_number(init))
+        if rng is not None:
+            variables[name]["range"] = _flow([_yaml_number(rng[0]), _yaml_number(rng[1])])
+    for name, pos in imp.clocks:
+        b.clock(name, pos=pos)
+    for name, params, body, pos in imp.functions:
+        b.function(name, params, body.text, pos=pos)
+    automata = CommentedMap((a.name, _automaton(a, b)) for a in imp.autos)
+    combined = imp.combined_reward()
+    if combined is not None:
+        b.reward_expression(combined[0].text, pos=combined[1])
+    if constants:
+        doc["constants"] = constants
+    doc["signals"] = signals
+    sections = {"assume": CommentedSeq(Q(v.text) for v, _ in imp.assumptions), "variables": variables,
+                "clocks": _flow([c for c, _ in imp.clocks]),
+                "functions": CommentedMap((f"{name}({', '.join(params)})" if params else name, Q(body.text))
+                                          for name, params, body, _ in imp.functions)}
+    doc.update((k, v) for k, v in sections.items() if v)
+    doc["automata"] = automata
+    doc["reward"] = "sum" if combined is None else Q(combined[0].text)
+    return b.build(), doc
+
+
+def _automaton(a, b) -> CommentedMap:
+    """One automaton, declared to the builder ``b`` and as its YAML mapping."""
+    ab = b.automaton(a.name, a.initial, pos=a.pos)
+    locations, edges = CommentedMap(), CommentedSeq()
+    for l in a.locations:
+        ab.location(l.name, reward=l.reward.text, invariant=None if l.invariant is None else l.invariant.text,
+                    pos=l.pos, reward_pos=l.pos)
+        locations[l.name] = CommentedMap(reward=Q(l.reward.text))
+        if l.invariant is not None:
+            locations[l.name]["invariant"] = Q(l.invariant.text)
+    for e in a.edges:
+        updates = [(f"{target} = {v.text}", pos) for target, v, pos in e.updates]
+        ab.edge(e.source, e.target, when=e.guard.text, do=updates, pos=e.pos, when_pos=e.guard_pos)
+        edges.append(CommentedMap({"from": e.source, "to": e.target}))
+        if e.guard.const is not True:
+            edges[-1]["when"] = Q(e.guard.text)
+        if updates:
+            edges[-1]["do"] = CommentedSeq(Q(t) for t, _ in updates)
+    return CommentedMap(initial=a.initial, locations=locations, edges=edges)
+
+
+def _nondeterminism_notes(model: Model) -> list[str]:
+    """Warnings for edges UPPAAL could choose between (movemo takes the first)."""
+    from movemo.uppaal.overlap import overlapping_edges
+
+    out = []
+    for o in overlapping_edges(model):
+        a = model.automaton(o.automaton)
+        e1, e2 = a.edges[o.first], a.edges[o.second]
+        where = f"lines {e1.pos.line} and {e2.pos.line}" if e1.pos and e2.pos else "in file order"
+        if o.decided:
+            out.append(f"warning: {o.automaton}.{o.location}: the edges at {where} can both be enabled "
+                       f"({o.witness or 'for some state'}); UPPAAL picks either, movemo the first")
+        else:
+            out.append(f"warning: {o.automaton}.{o.location}: could not prove the edges at {where} exclusive "
+                       "(Z3 gave up); where both are enabled movemo takes the first, UPPAAL either")
+    return out
+
+
+def _yaml_number(v: Fraction):
+    if v.denominator == 1:
+        return int(v)
+    f = float(v)
+    return f if Fraction(repr(f)) == v else f"{v.numerator} / {v.denominator}"
+
+
+def _to_yaml(doc: CommentedMap, file: str, notes: list[str]) -> str:
+    """The document of :func:`_build_model` as YAML text, the notes in its header comment."""
+    doc.yaml_set_start_comment("\n".join([f"Imported from UPPAAL: {file}"] + [f"note: {n}" for n in notes]))
+    out = StringIO()
+    y = YAML()
+    y.width = 4096
+    y.indent(mapping=2, sequence=4, offset=2)
+    y.dump(doc, out)
+    return out.getvalue()
+
+
+def _flow(items) -> CommentedSeq:
+    s = CommentedSeq(items)
+    s.fa.set_flow_style()
+    return s
+
+
+def _flow_map(**kw) -> CommentedMap:
+    m = CommentedMap(kw)
+    m.fa.set_flow_style()
+    return m
+
+
+def _widen_int_variables(imp) -> None:
+    """An int variable that is an automaton's reward (``int r_A`` of an int-only export)
+    and receives a value computed from a signal becomes a real variable: movemo's
+    signals are reals over their range (an int UPPAAL signal becomes the real range it
+    samples) and rewards are reals, so ``r_A = 2 * u + 1`` could not be checked
+    otherwise. Other int variables computed from signals stay an error (they would not
+    stay integers: tests/uppaal/test_functions.py)."""
+    tainted = {s["name"] for s in imp.signals.values()}
+    ints = {name for name, ty, *_ in imp.variables if ty == "int"} & set(imp.reward_variables())
+    funcs = {name: names_read(body) for name, _params, body, _pos in imp.functions}
+    writes = [(t, names_read(v)) for a in imp.autos for e in a.edges for t, v, _ in e.updates]
+    widened: set[str] = set()
+    changed = True
+    while changed:
+        changed = False
+        for f, reads in funcs.items():
+            if f not in tainted and reads & tainted:
+                tainted.add(f)
+                changed = True
+        for target, reads in writes:
+            if target in ints and target not in widened and reads & tainted:
+                widened.add(target)
+                tainted.add(target)
+                changed = True
+    if widened:
+        imp.variables = [(n, "real" if n in widened else ty, init, rng, pos) for n, ty, init, rng, pos in imp.variables]
+        imp.notes.append("int reward variables computed from signals become real variables (movemo's signals "
+                         "and rewards are reals): " + ", ".join(sorted(widened)))
+
+
+
 
 def imports_uppaal(xml_text: str | bytes, file: str = "<xml>", queries_text: str | None = None,
                    queries_file: str = "<queries>", mapping: Mapping | None = None,
@@ -689,8 +1184,8 @@ def _imports_uppaal(xml_text, file, queries_text, queries_file, mapping, name) -
 
     root = parse_xml(xml_text, file)
     imp = _Importer(root, file, mapping or Mapping(), name).run()
-    model, doc = build_model(imp)
-    imp.notes += nondeterminism_notes(model)
+    model, doc = _build_model(imp)
+    imp.notes += _nondeterminism_notes(model)
     queries: list[tuple[str, str, SourcePos]] = []
     qn = root.find("queries")
     if qn is not None and queries_text is not None and qn.findall("query"):
@@ -707,8 +1202,10 @@ def _imports_uppaal(xml_text, file, queries_text, queries_file, mapping, name) -
         q = translate_query(imp, text, pos)
         parse_property(q, model, pos)  # located check of the translation
         lines += (["// " + " ".join(comment.split())] if comment else []) + [q, ""]
+    if imp.liveness:
+        imp.notes.append(LIVENESS_NOTE.format(kinds=", ".join(imp.liveness)))
     props_text = "\n".join(lines)
-    yaml_text = to_yaml(doc, imp.file, imp.notes)
+    yaml_text = _to_yaml(doc, imp.file, imp.notes)
     checked = loads_model(yaml_text, "<generated>")
     loads_properties(props_text, checked)
     return ImportResult(yaml_text, props_text, checked, list(imp.notes), len(queries))

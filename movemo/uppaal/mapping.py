@@ -1,13 +1,7 @@
-"""The signal mapping file of ``movemo import-uppaal`` (YAML).
+"""The signal mapping file of ``movemo import-uppaal`` (YAML; keys in docs/uppaal.md).
 
-UPPAAL models the environment as one more automaton; movemo needs to know which of
-its variables are signals (and their ranges) and what each automaton's reward is::
-
-    signals: {x: [0, 40], track: [0, 200]}   # UPPAAL variable -> [lo, hi]
-    rewards: {Reward: reward}                # process -> UPPAAL expression (or {location: expr})
-    reward: sum                              # combined reward: sum | an UPPAAL expression
-    environment: Env                         # the environment process (default: the one emitting)
-    dt: 0.2                                  # [s] per step when nothing in the model says it
+UPPAAL models the environment as one more automaton; the mapping says which of its
+variables are signals (and their ranges) and what each automaton's reward is.
 """
 
 from __future__ import annotations

@@ -1,12 +1,8 @@
 """Which edges of an imported automaton can be enabled at once (Z3, the verifier's encoding).
 
-UPPAAL picks any enabled edge (nondeterminism); movemo takes the first in file order.
-The translation is faithful only where the guards leaving a location exclude each
-other, so the importer reports every pair that Z3 cannot prove disjoint. The guards are
-encoded by :class:`movemo.verify.encode.Encoder` on an arbitrary state (locations and
-variables free within their declared ranges, clocks >= 0, signals in range and
-satisfying ``assume``; transcendental functions only bounded), so "disjoint" is a proof
-and "may overlap" a warning.
+UPPAAL picks any enabled edge, movemo the first in file order: the import warns about
+every pair of guards leaving one location that Z3 cannot prove disjoint, encoded by
+:class:`movemo.verify.encode.Encoder` on an arbitrary state within the declared ranges.
 """
 
 from __future__ import annotations

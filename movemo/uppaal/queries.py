@@ -10,7 +10,7 @@ from movemo.lang.expr import REAL, AutoReward, Expr, Var, children, rebuild
 from movemo.uppaal.clike import UppaalError, parse_c_expression
 from movemo.uppaal.translate import Translator, movemo_text
 
-__all__ = ["parse_query_file", "translate_query"]
+__all__ = ["parse_query_file", "translate_query", "LIVENESS_NOTE"]
 
 _QUERY = re.compile(r"\s*(A\s*\[\s*\]|E\s*<\s*>|A\s*<\s*>|E\s*\[\s*\])")
 _BOUND = re.compile(r"\s*(sup|inf)\s*(?:\{(?P<pred>[^{}]*)\})?\s*:")
@@ -18,7 +18,7 @@ _OTHER_QUERY = re.compile(r"\s*(bounds\b|Pr\b|simulate\b|saveStrategy\b|loadStra
                           r"strategy\b|E\s*\[|A\s*\[)")
 #: UPPAAL's liveness forms are judged over maximal paths (also ones that stop in a deadlock
 #: or wait for ever); movemo's over infinite step sequences: said once per import.
-_LIVENESS_NOTE = ("the queries {kinds} are judged by movemo over infinite step sequences; UPPAAL also counts "
+LIVENESS_NOTE = ("the queries {kinds} are judged by movemo over infinite step sequences; UPPAAL also counts "
                   "paths that end in a deadlock or wait for ever in a location without an invariant, so its "
                   "answer on the original network may differ")
 
@@ -134,13 +134,6 @@ def _top_level(text: str, token: str, opens: str = "([{", closes: str = ")]}") -
 
 
 def _note_liveness(imp, kind: str) -> None:
-    notes = getattr(imp, "notes", None)
-    if notes is None:
-        return
-    for i, n in enumerate(notes):  # one note for all liveness queries
-        if n.startswith("the queries ") and "infinite step sequences" in n:
-            kinds = n[len("the queries "):n.index(" are judged")].split(", ")
-            if kind not in kinds:
-                notes[i] = _LIVENESS_NOTE.format(kinds=", ".join(kinds + [kind]))
-            return
-    notes.append(_LIVENESS_NOTE.format(kinds=kind))
+    """Remember a liveness query's kind: the import says once how movemo judges them (:data:`LIVENESS_NOTE`)."""
+    if kind not in imp.liveness:
+        imp.liveness.append(kind)

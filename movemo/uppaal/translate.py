@@ -1,12 +1,10 @@
 """UPPAAL C-like trees -> typed movemo expression trees, with functions run symbolically.
 
-The translation builds :mod:`movemo.lang.expr` nodes, typed and with constants folded
-exactly as movemo's checker folds them (``2 * N`` is the number), so no movemo text is
-assembled and parsed again; :func:`movemo_text` writes a tree once, for the YAML file.
-A function call is translated by symbolic execution of its body: local variables hold
-expressions, ``if/else`` merges them with ``ite``, ``return`` records the value under
-the path condition. The result is one expression per return value and per global the
-function writes. UPPAAL's integer division of constants truncates, as in C.
+The translation builds :mod:`movemo.lang.expr` nodes, typed and with constants folded as
+movemo's checker folds them, so no movemo text is parsed again (:func:`movemo_text` writes
+a tree once, for the YAML file). A call runs the function's body symbolically: locals hold
+expressions, ``if/else`` merges them with ``ite``, ``return`` records the value under its
+path condition.
 """
 
 from __future__ import annotations
@@ -22,7 +20,6 @@ from movemo.lang.expr import BOOL, INT, REAL, Expr
 from movemo.limits import check_number
 from movemo.uppaal import clike
 from movemo.uppaal.clike import UppaalError
-from movemo.uppaal.names import MATH_TO_MOVEMO, number_text
 
 __all__ = ["Val", "Sym", "SymbolicState", "Translator", "movemo_text", "names_read", "literal", "TRUE",
            "FALSE", "MAX_TEXT"]
@@ -30,6 +27,9 @@ __all__ = ["Val", "Sym", "SymbolicState", "Translator", "movemo_text", "names_re
 MAX_TEXT = 20_000  # movemo's expression limit
 MAX_CALL_DEPTH = 32
 _TYPES = {"int": INT, "double": REAL, "bool": BOOL}
+# UPPAAL's math library (doubles) and int abs -> movemo built-ins.
+MATH_TO_MOVEMO = {"fabs": "abs", "abs": "abs", "fmin": "min", "fmax": "max", "cos": "cos", "sin": "sin",
+                  "tanh": "tanh", "sqrt": "sqrt", "exp": "exp"}
 
 
 @dataclass(frozen=True)
@@ -102,54 +102,9 @@ class SymbolicState:
         return SymbolicState(dict(self.vars), set(self.locals), self.done, self.ret, self.pos)
 
 
-class _Text(ex.ExprWalker):
-    """A tree as movemo text, fully parenthesised; literals exact and at most
-    MAX_LITERAL_CHARS long (:func:`~movemo.uppaal.names.number_text`)."""
-
-    def walk_Num(self, n: ex.Num) -> str:
-        t = number_text(n.value, n.ty != INT)
-        return f"({t})" if t.startswith("-") else t
-
-    def walk_BoolLit(self, n: ex.BoolLit) -> str:
-        return "true" if n.value else "false"
-
-    def walk_Signal(self, n: ex.Signal) -> str:
-        return f"prev({n.key})" if n.prev else n.key
-
-    def walk_Var(self, n: ex.Var) -> str:
-        return n.name
-
-    def walk_Clock(self, n: ex.Clock) -> str:
-        return n.name
-
-    def walk_At(self, n: ex.At) -> str:
-        return f"{n.automaton}.{n.location}"
-
-    def walk_AutoReward(self, n: ex.AutoReward) -> str:
-        return f"{n.automaton}.reward"
-
-    def walk_TotalReward(self, n: ex.TotalReward) -> str:
-        return "reward"
-
-    def walk_Unary(self, n: ex.Unary) -> str:
-        return f"({n.op}{self.walk(n.arg)})"
-
-    def walk_Binary(self, n: ex.Binary) -> str:
-        return f"({self.walk(n.left)} {n.op} {self.walk(n.right)})"
-
-    def walk_Pow(self, n: ex.Pow) -> str:
-        return f"({self.walk(n.base)} ** {n.exponent})"
-
-    def walk_Ite(self, n: ex.Ite) -> str:
-        return f"ite({self.walk(n.cond)}, {self.walk(n.then)}, {self.walk(n.other)})"
-
-    def walk_Call(self, n: ex.Call) -> str:  # a built-in, or a function of the imported model
-        return f"{n.fn}({', '.join(self.walk(a) for a in n.args)})" if n.args else n.fn
-
-
 def movemo_text(e: Expr) -> str:
-    """``e`` as movemo expression text (parsed to the same tree, bit for bit)."""
-    return _Text().walk(e)
+    """``e`` as movemo expression text that parses to the same tree (literals typed)."""
+    return ex.to_text(e, typed=True)
 
 
 def names_read(v: Val) -> set[str]:
@@ -218,13 +173,13 @@ class Translator:
     def expr(self, node, proc: str | None, st: SymbolicState | None = None, query: bool = False) -> Val:
         method = getattr(self, "e_" + type(node).__name__, None)
         if method is None:
-            what = {"Assign": "an assignment", "IncDec": "++/--"}.get(type(node).__name__, type(node).__name__)
+            what = {"Assign": "an assignment (or ++/--)"}.get(type(node).__name__, type(node).__name__)
             self.fail(f"{what} cannot be used inside an expression here", node.pos)
         return self._check_len(method(node, proc, st, query), node.pos)
 
     def e_Number(self, n, proc, st, query):
         return literal(check_number(Fraction(n.text), n.pos, UppaalError, f"numeric literal {n.text}"),
-                    INT if n.is_int else REAL)
+                    INT if n.text.isdigit() else REAL)
 
     def e_BoolConst(self, n, proc, st, query):
         return literal(n.value, BOOL)
@@ -340,11 +295,7 @@ class Translator:
             kept = self.functions(sym, proc)
             if kept is not None:
                 name, ty = kept
-                f = sym.fn
-                if len(n.args) != len(f.params):
-                    self.fail(f"function {f.name} takes {len(f.params)} argument(s), got {len(n.args)}", n.pos)
-                args = [self._coerce(self.expr(a, proc, st, query), p.type.base, a.pos, f"parameter {p.name}")
-                        for a, p in zip(n.args, f.params)]
+                args = self._arguments(sym, n, proc, st, query)
                 return Val(ex.Call(name, tuple(a.expr for a in args), ty=ty),
                            sum(a.chars for a in args) + len(name) + 8)
         if sym is not None and sym.kind == "func":
@@ -390,23 +341,30 @@ class Translator:
 
     def call(self, sym: Sym, n: clike.CallE, proc, st: SymbolicState | None, query: bool
              ) -> tuple[Val | None, dict[str, Val]]:
-        f = sym.fn
-        if len(n.args) != len(f.params):
-            self.fail(f"function {f.name} takes {len(f.params)} argument(s), got {len(n.args)}", n.pos)
+        args = self._arguments(sym, n, proc, st, query)
         if self.depth >= MAX_CALL_DEPTH:
             self.fail(f"calls nested deeper than {MAX_CALL_DEPTH} (recursion is not supported)", n.pos)
         inner = SymbolicState()
         if st is not None:  # the callee sees the globals the caller has written so far
             inner.vars = {k: v for k, v in st.vars.items() if k not in st.locals}
-        for p, a in zip(f.params, n.args):
-            if p.ref:
-                self.fail(f"reference parameter &{p.name} of {f.name} is not supported", p.pos)
-            inner.vars[p.name] = self._coerce(self.expr(a, proc, st, query), p.type.base, p.pos, f"parameter {p.name}")
+        for p, v in zip(sym.fn.params, args):
+            inner.vars[p.name] = v
             inner.locals.add(p.name)
         value, writes = self._run(sym, proc, inner)
         if st is not None:
             writes = {k: v for k, v in writes.items() if st.vars.get(k) != v}
         return value, writes
+
+    def _arguments(self, sym: Sym, n: clike.CallE, proc, st: SymbolicState | None, query: bool) -> list[Val]:
+        """The arguments of a call of a model function, translated and typed as its parameters."""
+        f = sym.fn
+        if len(n.args) != len(f.params):
+            self.fail(f"function {f.name} takes {len(f.params)} argument(s), got {len(n.args)}", n.pos)
+        for p in f.params:
+            if p.ref:
+                self.fail(f"reference parameter &{p.name} of {f.name} is not supported", p.pos)
+        return [self._coerce(self.expr(a, proc, st, query), p.type.base, a.pos, f"parameter {p.name} of {f.name}")
+                for a, p in zip(n.args, f.params)]
 
     def function_body(self, sym: Sym, proc, param_names: list[str]) -> tuple[Val | None, dict[str, Val]]:
         """Run a function symbolically on its parameters (named ``param_names`` in movemo)."""
@@ -452,21 +410,18 @@ class Translator:
         st.pos = s.pos
         if isinstance(s, clike.Block):
             self.block(s, proc, st)
-        elif isinstance(s, clike.DeclStmt):
-            for d in s.decls:
-                if d.dims:
-                    self.fail(f"local array {d.name} is not supported", d.pos)
-                if d.type.base not in _TYPES:
-                    self.fail(f"local {d.type.base} {d.name} is not supported", d.pos)
-                if d.name in st.locals:
-                    self.fail(f"{d.name} is declared twice in this function (movemo's translation needs distinct "
-                              "local names)", d.pos)
-                init = (self.expr(d.init, proc, st) if d.init is not None
-                        else FALSE if d.type.base == "bool" else literal(0, INT))
-                st.vars[d.name] = self._coerce(init, d.type.base, d.pos, f"local {d.name}")
-                st.locals.add(d.name)
-        elif isinstance(s, clike.ExprStmt):
-            self.effect(s.expr, proc, st)
+        elif isinstance(s, clike.VarDecl):  # a local
+            if s.dims:
+                self.fail(f"local array {s.name} is not supported", s.pos)
+            if s.type.base not in _TYPES:
+                self.fail(f"local {s.type.base} {s.name} is not supported", s.pos)
+            if s.name in st.locals:
+                self.fail(f"{s.name} is declared twice in this function (movemo's translation needs distinct "
+                          "local names)", s.pos)
+            init = (self.expr(s.init, proc, st) if s.init is not None
+                    else FALSE if s.type.base == "bool" else literal(0, INT))
+            st.vars[s.name] = self._coerce(init, s.type.base, s.pos, f"local {s.name}")
+            st.locals.add(s.name)
         elif isinstance(s, clike.If):
             c = self.want_bool(self.expr(s.cond, proc, st), s.pos, "the condition of if")
             a = st.copy()
@@ -482,8 +437,8 @@ class Translator:
             elif v is not None:
                 st.ret = self._ite(st.done, st.ret, v, s.pos)
             st.done = TRUE
-        else:
-            self.fail(f"unsupported statement {type(s).__name__}", s.pos)
+        else:  # an expression statement
+            self.effect(s, proc, st)
 
     def _ite(self, c: Val, a: Val, b: Val, pos: SourcePos) -> Val:
         if a == b:
@@ -518,7 +473,7 @@ class Translator:
             st.ret = self._ite(c, a.ret, b.ret, pos)
 
     def effect(self, e, proc, st: SymbolicState) -> None:
-        """An expression statement: an assignment, ++/--, or a call with side effects."""
+        """An expression statement: an assignment (``n++`` is ``n += 1``), or a call with side effects."""
         if isinstance(e, clike.Assign):
             target = self._target(e.target, proc, st)
             if isinstance(e.value, clike.CallE) and self._impure(e.value, proc):
@@ -538,10 +493,6 @@ class Translator:
                 cur = self.expr(e.target, proc, st)
                 value = self.binary(e.op[0], cur, value, e.pos)
             self._assign(st, target, self._coerce_target(target, value, e, proc, st), proc)
-        elif isinstance(e, clike.IncDec):
-            target = self._target(e.target, proc, st)
-            cur = self.want_num(self.expr(e.target, proc, st), e.pos, e.op)
-            self._assign(st, target, self._arith("+" if e.op == "++" else "-", cur, literal(1, INT), e.pos), proc)
         elif isinstance(e, clike.CallE):
             sym = self.lookup(e.fn, proc)
             if sym is None or sym.kind != "func":

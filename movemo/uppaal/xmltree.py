@@ -1,13 +1,9 @@
 """A minimal XML tree with source positions, read with the standard library's expat.
 
-``xml.etree`` keeps no line numbers; UPPAAL users need them (``file:line:col``) for
-every construct movemo cannot translate. This reader records where each element
-starts and where each piece of its text came from, so an offset inside a label's
-text maps back to its exact line and column, even across ``&lt;`` entities.
-Entity declarations (``<!ENTITY``) are refused, no external DTD is fetched, and a
-reference to an entity nobody declared (``2&zero;0`` under UPPAAL's usual DOCTYPE,
-which expat would silently skip) is an error. Text is collected in chunks and joined
-once per element, so reading is linear in the file's size.
+``xml.etree`` keeps no line numbers; every construct movemo cannot translate is reported
+as ``file:line:col``, exact inside a label's text even across ``&lt;`` entities. Entity
+declarations and references to undeclared entities (which expat would skip) are errors;
+no external DTD is fetched; text is joined once per element (linear time).
 """
 
 from __future__ import annotations

@@ -30,11 +30,29 @@ property body on the post-state of step i+1. Values read back are exact
 digits). With ``linear=True`` nonlinear products, non-constant divisions and the
 nonlinear transcendental lemmas are replaced by fresh unconstrained reals (a sound
 over-approximation for Spacer).
+
+With ``float64=True`` the encoding is that of the float64 monitor (SPEC section 3's
+float mode, :class:`movemo.semantics.FloatOps`), over-approximated: every term denotes
+a float64 value. Constants and initial values are their float64 values
+(``float(Fraction(text))``), signal ranges are ``[float(lo), float(hi)]`` (the
+monitor's own range check), and each ``+ - * /`` (``**`` is repeated ``*``), clock
+advance and libm call on non-constant operands is a fresh real ``r`` with
+``|r - s| <= u |s| + eta`` around the exact result ``s`` of its (float) operands
+(:func:`rounding_bound`: ``u = 2^-53``, or the libm bound of
+:data:`movemo.verify.float_error.LIBM_ULPS`, ``eta`` the subnormal floor); one fresh
+real per distinct operation and operands, so the same expression on the same values
+is the same number, as in the monitor. Comparisons, ``abs``, ``min``/``max``,
+negation and ``ite`` are exact on float64 values. Integer arithmetic stays exact
+(float64 holds every integer below 2^53). A proof over this relaxation holds for
+every run of the float64 monitor (on runs without overflow to inf, which the
+sanity checks report where an ``exp`` overflows); a counterexample is a candidate,
+confirmed by :mod:`movemo.verify.float64`.
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -44,33 +62,15 @@ from typing import Any
 import z3
 
 from movemo.errors import SourcePos
-from movemo.lang.expr import (
-    BOOL,
-    INT,
-    At,
-    AutoReward,
-    Binary,
-    BoolLit,
-    Call,
-    Clock,
-    Expr,
-    ExprWalker,
-    Ite,
-    Num,
-    Pow,
-    Signal,
-    TotalReward,
-    Unary,
-    Var,
-    desugar,
-)
+from movemo.lang import expr as ex
+from movemo.lang.expr import BOOL, INT, At, AutoReward, Binary, BoolLit, Call, Clock, Expr, ExprWalker, Ite, Num, Pow
 from movemo.lang.model import Model
 from movemo.step import AdvanceClocks, Combined, RewardOf, Rewards, StepWalker, Switch
 from movemo.verify import transcend
 from movemo.verify.cone import Cone, cone_of, total_in_cone
 
 __all__ = ["Encoder", "StateVars", "StepTerms", "Unrolling", "ReadStep", "Division", "value_of",
-           "q", "EXP_OVERFLOW"]
+           "q", "EXP_OVERFLOW", "as_float64", "rounding_bound"]
 
 
 _Q: dict = {}
@@ -129,6 +129,67 @@ class StateVars:
         if not isinstance(self.started, bool):
             out.append(self.started)
         return out
+
+
+def as_float64(v: Fraction) -> Fraction:
+    """The float64 value the monitor holds for the exact number ``v`` (round to nearest,
+    what ``float(Fraction(text))`` gives; SPEC section 2), as an exact rational."""
+    return Fraction(float(v))
+
+
+def rounding_bound(r, s, ulps: Fraction | None = None, interval: tuple[Fraction, Fraction] | None = None,
+                   exact_zero: bool = False) -> Any:
+    """``r`` is ``s`` rounded to float64 (``ulps`` None: round to nearest), or within
+    ``ulps`` ulps of ``s`` (a libm result): ``|r - s| <= ulps (2^-52 |s| + 2^-1074)``
+    (Higham's model, see :mod:`movemo.verify.float_error`; round to nearest is
+    ``ulps = 1/2``), and rounding keeps the sign (0 stays 0).
+
+    The form is chosen for the solver (Z3 pays for every case split): with an
+    ``interval`` of one sign, the relative bound is linear as it is (and without the
+    subnormal term where the interval is normal); otherwise it is split on the sign (a
+    constant bound from the magnitude was cheaper but lost what proofs near 0 need:
+    ``(30 - d) / 20 > 0`` for ``d < 30``). ``exact_zero``: ``r`` is 0 only where ``s`` is (a sum or difference
+    of float64 numbers: gradual underflow keeps every nonzero one nonzero)."""
+    half = Fraction(1, 2) if ulps is None else ulps
+    u, eta = half * Fraction(1, 2 ** 52), half * Fraction(1, 2 ** 1074)
+    up, down, e = q(1 + u), q(1 - u), q(eta)
+    if exact_zero:
+        sign = z3.And(z3.Implies(s > 0, r > 0), z3.Implies(s < 0, r < 0), z3.Implies(s == 0, r == 0))
+    else:
+        sign = z3.And(z3.Implies(s >= 0, r >= 0), z3.Implies(s <= 0, r <= 0))
+    normal = Fraction(1, 2 ** 1022)
+    if interval is not None and interval[0] >= 0:
+        if interval[0] >= normal:
+            return z3.And(r >= s * down, r <= s * up)
+        return z3.And(r >= s * down - e, r <= s * up + e, sign)
+    if interval is not None and interval[1] <= 0:
+        if interval[1] <= -normal:
+            return z3.And(r >= s * up, r <= s * down)
+        return z3.And(r >= s * up - e, r <= s * down + e, sign)
+    return z3.And(z3.If(s >= 0, z3.And(r >= s * down - e, r <= s * up + e),
+                        z3.And(r >= s * up - e, r <= s * down + e)), sign)
+
+
+
+
+def error_constant(magnitude: Fraction, ulps: Fraction) -> Fraction:
+    """A power of two at least ``ulps (2^-52 m + 2^-1074)`` for every ``|s| <= magnitude``:
+    with ``2^e >= max(magnitude, 2^-1022)``, ``ulps 2^(e-51)`` (a short constant)."""
+    e = -1022
+    if magnitude > Fraction(1, 2 ** 1022):
+        n, d = magnitude.numerator, magnitude.denominator
+        e = n.bit_length() - d.bit_length() + 1  # 2^e > n / d
+    k = ulps.numerator.bit_length() - ulps.denominator.bit_length() + 1  # 2^k >= ulps (ulps a power of two or less)
+    return Fraction(2) ** (e - 51 + k)
+
+
+def _pred(c: Fraction) -> Fraction:
+    """The largest float64 below the float64 ``c``."""
+    return Fraction(math.nextafter(float(c), -math.inf))
+
+
+def _succ(c: Fraction) -> Fraction:
+    return Fraction(math.nextafter(float(c), math.inf))
 
 
 # exp(a) is +inf in float64 (FloatOps, libm) for every a >= this value: it is the decimal of
@@ -237,15 +298,18 @@ class _ToZ3(ExprWalker):
         return z3.And(self.context, *self.path) if self.path else self.context
 
     def walk_Num(self, n: Num):
+        if self.enc.float64:  # the monitor's number: the constant rounded to float64
+            v = as_float64(n.value)
+            return z3.IntVal(v.numerator) if n.ty == INT else q(v)
         return z3.IntVal(n.value.numerator) if n.ty == INT else q(n.value)
 
     def walk_BoolLit(self, n: BoolLit):
         return z3.BoolVal(n.value)
 
-    def walk_Signal(self, n: Signal):
+    def walk_Signal(self, n: ex.Signal):
         return (self.env.prev if n.prev else self.env.sig)[n.key]
 
-    def walk_Var(self, n: Var):
+    def walk_Var(self, n: ex.Var):
         return self.env.vars[n.name]
 
     def walk_Clock(self, n: Clock):
@@ -257,10 +321,10 @@ class _ToZ3(ExprWalker):
     def walk_AutoReward(self, n: AutoReward):
         return self.env.rewards[n.automaton]
 
-    def walk_TotalReward(self, n: TotalReward):
+    def walk_TotalReward(self, n: ex.TotalReward):
         return self.env.rewards["reward"]
 
-    def walk_Unary(self, n: Unary):
+    def walk_Unary(self, n: ex.Unary):
         v = self.walk(n.arg)
         return z3.Not(v) if n.op == "!" else -v
 
@@ -280,13 +344,15 @@ class _ToZ3(ExprWalker):
             return z3.And(a, b) if op == "&&" else z3.Or(a, b)
         a, b = self.walk(n.left), self.walk(n.right)
         if op == "+":
-            return a + b
+            return self.enc._round(self.st, "+", a + b, a, b)
         if op == "-":
-            return a - b
+            return self.enc._round(self.st, "-", a - b, a, b)
         if op == "*":
-            return self.enc._mul(self.st, a, b)
+            return self.enc._round(self.st, "*", self.enc._mul(self.st, a, b), a, b)
         if op == "/":
-            return self.enc._div(self.st, a, b, self)
+            return self.enc._round(self.st, "/", self.enc._div(self.st, a, b, self), a, b)
+        if self.enc.float64 and op in ("<", "<=", ">", ">="):
+            self.enc._gaps(self.st, a, b)
         return {"<": lambda: a < b, "<=": lambda: a <= b, ">": lambda: a > b, ">=": lambda: a >= b,
                 "==": lambda: a == b, "!=": lambda: a != b}[op]()
 
@@ -296,21 +362,39 @@ class _ToZ3(ExprWalker):
             return z3.IntVal(1) if n.ty == INT else z3.RealVal(1)
         acc = x
         for _ in range(n.exponent - 1):
-            acc = self.enc._mul(self.st, acc, x)
+            acc = self.enc._round(self.st, "*", self.enc._mul(self.st, acc, x), acc, x)
         return acc
 
     def walk_Ite(self, n: Ite):
         c = self.walk(n.cond)
         return z3.If(c, self._guarded(c, n.then), self._guarded(z3.Not(c), n.other))
 
+    def _noted(self, t, fn: str, args):
+        """``abs``/``min``/``max`` as an ``If`` term, its interval noted in float64 mode (the
+        ``If``'s own, the hull of its branches, forgets that ``abs`` is >= 0)."""
+        if not self.enc.float64 or z3.is_int(t):
+            return t
+        got = [self.enc.interval(a) for a in args]
+        ivs = [iv for iv in got if iv is not None]
+        if len(ivs) != len(got):
+            return t
+        if fn == "abs":
+            lo, hi = ivs[0]
+            self.enc.note_interval(t, Fraction(0) if lo <= 0 <= hi else min(abs(lo), abs(hi)), max(abs(lo), abs(hi)))
+        elif fn == "min":
+            self.enc.note_interval(t, min(ivs[0][0], ivs[1][0]), min(ivs[0][1], ivs[1][1]))
+        else:
+            self.enc.note_interval(t, max(ivs[0][0], ivs[1][0]), max(ivs[0][1], ivs[1][1]))
+        return t
+
     def walk_Call(self, n: Call):
         args = [self.walk(a) for a in n.args]
         if n.fn == "abs":
-            return z3.If(args[0] < 0, -args[0], args[0])
+            return self._noted(z3.If(args[0] < 0, -args[0], args[0]), n.fn, args)
         if n.fn == "min":  # FloatOps' min(m, x): x if x < m else m (binary once desugared)
-            return z3.If(args[1] < args[0], args[1], args[0])
+            return self._noted(z3.If(args[1] < args[0], args[1], args[0]), n.fn, args)
         if n.fn == "max":
-            return z3.If(args[1] > args[0], args[1], args[0])
+            return self._noted(z3.If(args[1] > args[0], args[1], args[0]), n.fn, args)
         a = args[0]
         if z3.is_int(a):
             a = z3.ToReal(a)
@@ -321,7 +405,37 @@ class _ToZ3(ExprWalker):
             self.st.divisions.append(Division(z3.And(self.cond(), a >= q(EXP_OVERFLOW)),
                                               f"exp overflows float64 (argument >= {float(EXP_OVERFLOW)!r}) "
                                               f"in {self.where}", self.pos, "exp"))
+        if self.enc.float64:
+            return self.enc._libm(self.st, n.fn, a)
         return self.enc._transcendental(self.st, n.fn, a)
+
+
+def _float_gaps(a, b) -> tuple[Any, Fraction] | None:
+    """For a comparison of a float64 value ``x`` with a float64 constant ``c`` (either
+    side), ``(x, c)``; None otherwise (or for ``c`` 0 or next to an infinity)."""
+    if z3.is_int(a) and z3.is_int(b):
+        return None
+    ca, cb = z3.simplify(a), z3.simplify(b)
+    if _is_rational(ca) == _is_rational(cb):
+        return None
+    x, c = (b, value_of(ca)) if _is_rational(ca) else (a, value_of(cb))
+    f = float(c)
+    if c == 0 or not math.isfinite(f) or not all(math.isfinite(math.nextafter(f, d)) for d in (-math.inf, math.inf)):
+        return None
+    return x, c
+
+
+def gap_facts(x, c: Fraction) -> Any:
+    """``x`` (a float64 value) is not strictly between ``c`` and a float64 neighbour of it:
+    true of every float64 number, so it keeps the monitor's run a model. The reals
+    between two float64 numbers, which no float64 run holds, are gone near the
+    boundaries the model compares with: ``c - x`` for ``x < c`` is now at least an ulp of
+    ``c``, as in the monitor (without it, ``x`` just below ``c`` made it round to 0)."""
+    return z3.And(z3.Or(x <= q(_pred(c)), x >= q(c)), z3.Or(x <= q(c), x >= q(_succ(c))))
+
+
+def _is_rational(t) -> bool:
+    return z3.is_rational_value(t) or z3.is_int_value(t)
 
 
 def _is_zero(t) -> bool:
@@ -340,12 +454,15 @@ class Encoder:
         cone: the slice to encode (default: everything).
         linear: abstract nonlinear terms by fresh reals (for Spacer).
         tag: a prefix for Z3 names, so that several unrollings can share a solver.
+        float64: encode the float64 monitor (see the module doc), not the reals.
     """
 
     _ids = itertools.count()
 
-    def __init__(self, model: Model, cone: Cone | None = None, linear: bool = False, tag: str = ""):
+    def __init__(self, model: Model, cone: Cone | None = None, linear: bool = False, tag: str = "",
+                 float64: bool = False):
         self.model = model
+        self.float64 = float64
         self.cone = cone or cone_of(model, (), everything=True)
         self.linear = linear
         self.tag = tag or f"u{next(self._ids)}"
@@ -362,6 +479,11 @@ class Encoder:
         self._fresh = itertools.count()
         self._trans: dict[tuple, Any] = {}     # (fn, arg id) -> y, per encoder
         self._trans_args: dict[str, list] = {}
+        self._rounded: dict[tuple, Any] = {}   # (op, operand ids) -> the float64 result, per encoder
+        self._iv: dict[int, tuple[Fraction, Fraction] | None] = {}  # term id -> interval (float64 mode)
+        # float64 mode: (automaton, location index) -> the reward's bounds there, valid at every
+        # step from a lemma state (movemo.verify.float64.reward_bounds; set by the engines)
+        self.reward_bounds: dict[tuple[str, int], tuple[Fraction, Fraction]] = {}
 
     # -- symbols --------------------------------------------------------------------
     def _name(self, base: str) -> str:
@@ -376,7 +498,11 @@ class Encoder:
 
     def inputs(self, k: int) -> dict[str, Any]:
         """Signal symbols of step k (flat keys)."""
-        return {el.key: z3.Real(self._name(f"{el.key}@{k}")) for el in self.elements}
+        out = {el.key: z3.Real(self._name(f"{el.key}@{k}")) for el in self.elements}
+        if self.float64:  # (the environment keeps them there)
+            for el in self.elements:
+                self.note_interval(out[el.key], *self.signal_range(el))
+        return out
 
     def initial_state(self) -> StateVars:
         """The initial state as constants (``psig`` are free symbols, unused at step 1)."""
@@ -388,7 +514,7 @@ class Encoder:
             elif v.type == INT:
                 vars_[v.name] = z3.IntVal(int(v.init))
             else:
-                vars_[v.name] = q(Fraction(v.init))
+                vars_[v.name] = q(self.number(Fraction(v.init)))
         clocks = {c: z3.RealVal(0) for c in self.clocks}
         return StateVars(locs, vars_, clocks, self.inputs(0), False)
 
@@ -398,6 +524,9 @@ class Encoder:
         vars_ = {v.name: self._var_sym(v.name, v.type, suffix) for v in self.variables}
         clocks = {c: z3.Real(self._name(f"{c}@{suffix}")) for c in self.clocks}
         psig = {el.key: z3.Real(self._name(f"{el.key}@{suffix}")) for el in self.elements}
+        if self.float64:  # (well_formed keeps them there, where they are read: once started)
+            for el in self.elements:
+                self.note_interval(psig[el.key], *self.signal_range(el))
         return StateVars(locs, vars_, clocks, psig, z3.Bool(self._name(f"started@{suffix}")))
 
     def well_formed(self, s: StateVars) -> list:
@@ -407,10 +536,184 @@ class Encoder:
         out = [z3.And(t >= 0, t < len(self.loc_names[a])) for a, t in s.locs.items()]
         for el in self.elements:
             if el.key in s.psig and not isinstance(s.started, bool):
-                out.append(z3.And(s.psig[el.key] >= q(el.lo), s.psig[el.key] <= q(el.hi)))
+                lo, hi = self.signal_range(el)
+                out.append(z3.And(s.psig[el.key] >= q(lo), s.psig[el.key] <= q(hi)))
         return out
 
+    def number(self, v: Fraction) -> Fraction:
+        """A constant as this encoding's number: exact, or its float64 value."""
+        return as_float64(v) if self.float64 else v
+
+    def signal_range(self, el) -> tuple[Fraction, Fraction]:
+        """The range a signal element may take: the declared one, or in float64 the
+        monitor's check ``float(lo) <= x <= float(hi)`` (the float64 inputs it accepts lie
+        in ``[float(lo), float(hi)]``; every real there is over-approximation)."""
+        return (self.number(el.lo), self.number(el.hi))
+
     # -- arithmetic helpers -----------------------------------------------------------
+    def _round(self, st: StepTerms, op: str, s, a, b):
+        """In float64 mode, the float64 result of ``a op b`` (whose exact value is ``s``):
+        folded where both operands are constants, exact where float64 is (integers, an
+        operand 0 of ``+``/``-``, a factor 0 or +-1), else a fresh real within
+        :func:`rounding_bound` of ``s`` (one per operation and operands)."""
+        if not self.float64 or z3.is_int(s):
+            return s
+        ca, cb = z3.simplify(a), z3.simplify(b)
+        if _is_rational(ca) and _is_rational(cb):
+            if op == "/" and _is_zero(cb):
+                return s  # a division by zero: a model error (recorded by _div)
+            exact = value_of(z3.simplify(s))
+            try:
+                return q(as_float64(exact))
+            except OverflowError:  # the monitor's inf; no finite value: keep the bound below
+                pass
+        if op in ("+", "-") and _is_zero(cb):
+            return a
+        if op == "+" and _is_zero(ca):
+            return b
+        if op == "*" and (_is_zero(ca) or _is_zero(cb)):
+            return z3.RealVal(0)
+        if op in ("*", "/") and _is_rational(cb) and abs(value_of(cb)) == 1:
+            return a if value_of(cb) == 1 else -a
+        if op == "*" and _is_rational(ca) and abs(value_of(ca)) == 1:
+            return b if value_of(ca) == 1 else -b
+        ia, ib = a.get_id(), b.get_id()
+        if op in ("+", "*"):  # commutative in float64 too: one number for a + b and b + a
+            ia, ib = min(ia, ib), max(ia, ib)
+        if op == "-" and ("-", ib, ia) in self._rounded:  # fl(a - b) == -fl(b - a): rounding is symmetric
+            return -self._rounded[("-", ib, ia)]
+        return self._rounded_fresh(st, (op, ia, ib), s, None)
+
+    def _gaps(self, st: StepTerms, a, b) -> None:
+        """The :func:`gap_facts` of a comparison with a constant (once per term and constant)."""
+        got = _float_gaps(a, b)
+        if got is None:
+            return
+        x, c = got
+        key = ("gap", x.get_id(), c)
+        if key not in self._rounded:
+            self._rounded[key] = True
+            st.constraints.append(gap_facts(x, c))
+
+    def _rounded_fresh(self, st: StepTerms, key: tuple, s, ulps: Fraction | None):
+        r = self._rounded.get(key)
+        if r is None:
+            r = self._rounded[key] = self.fresh("fl")
+            iv = self.interval(s)
+            st.constraints.append(rounding_bound(r, s, ulps, iv, exact_zero=key[0] in ("+", "-")))
+            if iv is not None:
+                self._bound_rounded(st, r, iv, ulps)
+        return r
+
+    def _bound_rounded(self, st: StepTerms, r, iv: tuple[Fraction, Fraction], ulps: Fraction | None) -> None:
+        """``r``'s interval from its exact value's ``iv``: rounding to nearest is monotone,
+        so ``fl(lo) <= r <= fl(hi)`` (asserted: the fact that keeps ``(4 - d) / 4 <= 1``
+        in float64 too); a libm result, within its ulps of the exact one, is not known to
+        be monotone: ``iv`` widened by the error constant."""
+        if ulps is None:
+            try:
+                lo, hi = as_float64(iv[0]), as_float64(iv[1])
+            except OverflowError:
+                return
+            st.constraints.append(z3.And(r >= q(lo), r <= q(hi)))
+        else:
+            e = error_constant(max(abs(iv[0]), abs(iv[1])), ulps)
+            lo, hi = iv[0] - e, iv[1] + e
+            lo, hi = (max(lo, Fraction(0)) if iv[0] >= 0 else lo), (min(hi, Fraction(0)) if iv[1] <= 0 else hi)
+        self.note_interval(r, lo, hi)
+
+    # -- intervals of terms (for the float64 error constants) --------------------------
+    def note_interval(self, t, lo: Fraction, hi: Fraction) -> None:
+        """``t`` (a symbol) lies in ``[lo, hi]`` wherever it is used (a signal's range, a
+        kept lemma, a rounded result): what :meth:`interval` starts from."""
+        old = self._iv.get(t.get_id())
+        if old is not None:
+            lo, hi = max(lo, old[0]), min(hi, old[1])
+        self._iv[t.get_id()] = (lo, hi)
+
+    def define(self, sym, value) -> Any:
+        """``sym == value`` (a post-state symbol's definition); in float64 mode ``sym``
+        gets ``value``'s interval."""
+        if self.float64 and not z3.is_bool(sym):
+            iv = self.interval(value)
+            if iv is not None:
+                self.note_interval(sym, *iv)
+        return sym == value
+
+    def interval(self, t) -> tuple[Fraction, Fraction] | None:
+        """An interval holding every value of the real term ``t`` (None: unbounded), by
+        interval arithmetic over Z3's term structure from the noted symbols."""
+        key = t.get_id()
+        if key in self._iv:
+            return self._iv[key]
+        out = self._interval(t)
+        self._iv[key] = out
+        return out
+
+    def _interval(self, t) -> tuple[Fraction, Fraction] | None:
+        if _is_rational(t):
+            v = value_of(t)
+            return (v, v)
+        if z3.is_const(t):  # a symbol nothing bounds
+            return None
+        k = t.decl().kind()
+        kids = t.children()
+        if k == z3.Z3_OP_ITE:
+            a, b = self.interval(kids[1]), self.interval(kids[2])
+            return None if a is None or b is None else (min(a[0], b[0]), max(a[1], b[1]))
+        if k == z3.Z3_OP_TO_REAL:
+            return self.interval(kids[0])
+        got = [self.interval(c) for c in kids]
+        ivs = [iv for iv in got if iv is not None]
+        if len(ivs) != len(got):
+            return None
+        if k == z3.Z3_OP_UMINUS:
+            return (-ivs[0][1], -ivs[0][0])
+        if k == z3.Z3_OP_ADD:
+            return (sum((iv[0] for iv in ivs), Fraction(0)), sum((iv[1] for iv in ivs), Fraction(0)))
+        if k == z3.Z3_OP_SUB:
+            lo, hi = ivs[0]
+            for iv in ivs[1:]:
+                lo, hi = lo - iv[1], hi - iv[0]
+            return (lo, hi)
+        if k == z3.Z3_OP_MUL:
+            lo, hi = ivs[0]
+            for iv in ivs[1:]:
+                ps = [lo * iv[0], lo * iv[1], hi * iv[0], hi * iv[1]]
+                lo, hi = min(ps), max(ps)
+            return (lo, hi)
+        if k == z3.Z3_OP_DIV and len(ivs) == 2:
+            (alo, ahi), (blo, bhi) = ivs
+            if blo <= 0 <= bhi:
+                return None
+            ps = [alo / blo, alo / bhi, ahi / blo, ahi / bhi]
+            return (min(ps), max(ps))
+        return None
+
+    def _libm(self, st: StepTerms, fn: str, a):
+        """In float64 mode: libm's ``fn(a)`` on a float64 argument ``a``: computed as the
+        monitor does for a constant argument, else within :data:`LIBM_ULPS` ulps of the
+        exact value (itself a fresh real bound by the transcendental lemmas)."""
+        from movemo.semantics import FloatOps
+        from movemo.verify.float_error import LIBM_ULPS
+
+        c = z3.simplify(a)
+        if _is_rational(c):
+            v = value_of(c)
+            if not (fn == "sqrt" and v < 0):
+                y = FloatOps.fn(fn, float(v))
+                if math.isfinite(y):
+                    return q(Fraction(y))
+        exact = self._transcendental(st, fn, a)
+        if fn in ("cos", "sin", "tanh"):
+            self.note_interval(exact, Fraction(-1), Fraction(1))
+        r = self._rounded_fresh(st, ("libm", fn, a.get_id()), exact, LIBM_ULPS[fn])
+        # libm keeps cos, sin, tanh in [-1, 1] and exp, sqrt >= 0 (tests/verify/test_float64_libm.py)
+        st.constraints.append(z3.And(r >= -1, r <= 1) if fn in ("cos", "sin", "tanh") else r >= 0)
+        if fn in ("cos", "sin", "tanh"):
+            self.note_interval(r, Fraction(-1), Fraction(1))
+        return r
+
     def _mul(self, st: StepTerms, a, b):
         if self.linear and not (_is_const(z3.simplify(a)) or _is_const(z3.simplify(b))):
             st.approximated = True
@@ -459,7 +762,8 @@ class Encoder:
         assumptions first, and one that divides by zero is a model error too). An
         assumption encoded through an over-approximation (``s == sin(v)``) marks ``step``
         approximated: a candidate through it may break the real assumption."""
-        out = [z3.And(sig[el.key] >= q(el.lo), sig[el.key] <= q(el.hi)) for el in self.elements]
+        out = [z3.And(sig[el.key] >= q(self.signal_range(el)[0]), sig[el.key] <= q(self.signal_range(el)[1]))
+               for el in self.elements]
         st = StepTerms(0, sig, prev, None, None, {}, {})  # type: ignore[arg-type]  # no state: assumptions read inputs
         w = _ToZ3(self, st, _Env(sig, prev, {}, {}, {}, {}))
         texts = {id(a): t for a, t in zip(self.model.assumptions, self.model.assumption_texts)}
@@ -533,7 +837,7 @@ class Encoder:
         w = _ToZ3(self, st, env)
         w.where = "the property"
         before = len(st.constraints)
-        t = w.walk(desugar(body))
+        t = w.walk(ex.desugar(body))
         self._pending = st.constraints[before:]
         return t
 
@@ -584,8 +888,8 @@ class _Step(StepWalker):
         self.w = _ToZ3(enc, st, env)
 
     def advance_clocks(self, ins: AdvanceClocks) -> None:
-        dt = q(ins.dt)
-        self.env.clocks = {c: t + dt for c, t in self.env.clocks.items()}
+        dt = q(self.enc.number(ins.dt))
+        self.env.clocks = {c: self.enc._round(self.st, "+", t + dt, t, dt) for c, t in self.env.clocks.items()}
 
     def switch(self, sw: Switch) -> None:
         if sw.automaton in self.env.locs:
@@ -599,8 +903,21 @@ class _Step(StepWalker):
             if r.automaton not in env.locs:
                 continue
             s = z3.Real(enc._name(f"{r.automaton}.reward@{k}"))
-            st.constraints.append(s == self._location_chain(r, env.locs[r.automaton]))
+            st.constraints.append(enc.define(s, self._location_chain(r, env.locs[r.automaton])))
+            if enc.float64:
+                self._reward_bounds(r.automaton, s, env.locs[r.automaton], len(r.by_location))
             env.rewards[r.automaton] = st.rewards[r.automaton] = s
+
+    def _reward_bounds(self, automaton: str, s, loc, n: int) -> None:
+        """The per-location float64 bounds of the reward (``Encoder.reward_bounds``) as facts,
+        and their hull as the reward's interval where every location has one."""
+        got = [self.enc.reward_bounds.get((automaton, i)) for i in range(n)]
+        for i, b in enumerate(got):
+            if b is not None:
+                self.st.constraints.append(z3.Implies(loc == i, z3.And(s >= q(b[0]), s <= q(b[1]))))
+        known = [b for b in got if b is not None]
+        if known and len(known) == n:
+            self.enc.note_interval(s, min(b[0] for b in known), max(b[1] for b in known))
 
     def combined(self, ins: Combined) -> None:
         if not (self.with_rewards and self.enc.total_in_cone):
@@ -608,14 +925,14 @@ class _Step(StepWalker):
         w, st = self.w, self.st
         w.context, w.where, w.pos = z3.BoolVal(True), "the combined reward", None
         s = z3.Real(self.enc._name(f"reward@{st.k}"))
-        st.constraints.append(s == w.walk(ins.expr))
+        st.constraints.append(self.enc.define(s, w.walk(ins.expr)))
         self.env.rewards["reward"] = st.rewards["reward"] = s
 
     def _post_clocks(self) -> None:
         post = {}
         for c, t in self.env.clocks.items():
             s = z3.Real(self.enc._name(f"{c}@{self.st.k}"))
-            self.st.constraints.append(s == t)
+            self.st.constraints.append(self.enc.define(s, t))
             post[c] = s
         self.env.clocks = post
 
@@ -682,4 +999,4 @@ class _Step(StepWalker):
             else:
                 s = enc.fresh(f"{t}@{k}.{sw.automaton}")
                 env.clocks[t] = s
-            st.constraints.append(s == v)
+            st.constraints.append(enc.define(s, v))

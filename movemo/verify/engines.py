@@ -18,7 +18,11 @@ non-constant divisions and transcendental functions become fresh reals), so a sa
 answer is a proof; its counterexamples are ignored.
 
 Every counterexample is replayed by the exact reference semantics
-(:mod:`movemo.verify.witness`) before it is reported. Before a query is answered
+(:mod:`movemo.verify.witness`) before it is reported. With
+``VerifyOptions(semantics="float64")`` every engine works on the float64 encoding
+(``Encoder(float64=True)``, lemmas derived in float64 too) and a counterexample is
+reported only once the float reference semantics shows it on float64 inputs
+(:mod:`movemo.verify.float64`); an unconfirmed one is ``unknown (rounding: ...)``. Before a query is answered
 ``unknown`` (and once when BMC gets slow) the simulation of
 :mod:`movemo.verify.simulate` looks for a real run that meets the goal: it finds deep
 violations that BMC times out on, and can never prove anything.
@@ -52,6 +56,7 @@ class Lemmas:
 
     candidates: tuple[Candidate, ...] = ()
     keep: tuple[int, ...] = ()
+    semantics: str = "reals"  # the encoding Houdini proved them in: valid for that one only
 
 
 class Budget:
@@ -119,15 +124,43 @@ class _Search:
         cone = cone_of(self.model, [self.prop.body])
         if self.full_environment:
             cone = with_environment(self.model, cone)
-        self.enc = Encoder(self.model, cone, tag="q")
+        self.enc = self.encoder(cone, tag="q")
         self.inv_body = self.prop.body if self.prop.kind == "A[]" else Unary("!", self.prop.body, ty="bool")
         self.details["cone"] = cone.describe(self.model)
+
+    @property
+    def float64(self) -> bool:
+        return self.options.semantics == "float64"
+
+    def encoder(self, cone, tag: str, linear: bool = False) -> Encoder:
+        """An encoder of the query's semantics (the reals, or the float64 relaxation, with
+        the per-location reward bounds the float64 lemmas give)."""
+        enc = Encoder(self.model, cone, linear=linear, tag=tag, float64=self.float64)
+        if self.float64:
+            enc.reward_bounds = _reward_bounds(self.model, self.lemmas)
+        return enc
 
     def inv(self, enc: Encoder, st) -> Any:
         t = enc.holds(self.inv_body, st)
         return t, enc.take_side_facts()
 
     def lemma_facts(self, enc: Encoder, s: StateVars) -> list:
+        if self.lemmas.semantics != ("float64" if enc.float64 else "reals"):
+            return []  # lemmas proved in the other semantics need not hold in this one
+        if enc.float64:  # the kept bounds of variables and clocks bound the float64 errors too
+            sides: dict[str, list] = {}
+            for i in self.lemmas.keep:
+                c = self.lemmas.candidates[i]
+                if c.kind in ("range", "interval") and c.fits(enc):
+                    side = sides.setdefault(str(c.name), [None, None])
+                    if c.lo is not None:
+                        side[0] = c.lo if side[0] is None else max(side[0], c.lo)
+                    if c.hi is not None:
+                        side[1] = c.hi if side[1] is None else min(side[1], c.hi)
+            for name, (lo, hi) in sides.items():
+                t = s.vars.get(name, s.clocks.get(name))
+                if lo is not None and hi is not None and t is not None and not z3.is_bool(t):
+                    enc.note_interval(t, lo, hi)
         return lemma_terms(enc, list(self.lemmas.candidates), self.lemmas.keep, s)
 
     def solver(self, seed: int | None = None):
@@ -137,10 +170,27 @@ class _Search:
         return s
 
 
+_REWARD_BOUNDS: dict = {}  # per process: (id(model), id(lemmas)) -> (model, lemmas, bounds)
+
+
+def _reward_bounds(model: Model, lemmas: Lemmas) -> dict:
+    from movemo.verify import float64
+
+    key = (id(model), id(lemmas))
+    hit = _REWARD_BOUNDS.get(key)
+    if hit is None or hit[0] is not model or hit[1] is not lemmas:
+        if len(_REWARD_BOUNDS) > 16:
+            _REWARD_BOUNDS.clear()
+        hit = _REWARD_BOUNDS[key] = (model, lemmas, float64.reward_bounds(model, lemmas))
+    return hit[2]
+
+
 def _bmc_found(search: _Search, u, m, depth: int) -> QueryResult | None:
     """A goal state at step ``depth`` of ``u``: build and check the trace."""
     model, prop = search.model, search.prop
     steps = u.read(m)[:depth]
+    if search.float64:
+        return _float_found(search, witness.complete_inputs(model, [dict(s.signals) for s in steps]), "bmc")
     algebraic = any(z3.is_algebraic_value(m.eval(t, model_completion=True))
                     for st in u.steps[:depth] for t in st.sig.values())
     found = [dict(s.signals) for s in steps]
@@ -172,6 +222,34 @@ def _bmc_found(search: _Search, u, m, depth: int) -> QueryResult | None:
     verdict = Verdict.VIOLATED if prop.kind == "A[]" else Verdict.REACHABLE
     return QueryResult(prop.text, prop.line, verdict, "bmc", search.budget.elapsed(), None, trace,
                        prop.description, tuple(search.details.items()))
+
+
+def _float_found(search: _Search, inputs: list[dict], engine: str) -> QueryResult | None:
+    """A float64 candidate (exact inputs): a verdict once the monitor's semantics shows it
+    on float64 inputs (:func:`movemo.verify.float64.confirm`), else a rounding gap."""
+    from movemo.verify import float64
+
+    model, prop = search.model, search.prop
+    keys = set(search.enc.cone.signals)
+    budget = min(float64.CONFIRM_BUDGET, max(0.05, search.full_budget.left() / 4))
+    found, r = float64.confirm(model, prop.body, prop.kind, inputs, keys, budget=budget)
+    if found is None and witness.replay(model, prop.body, prop.kind, inputs).ok:
+        # the solver's point sits on a boundary; rounder inputs that still show it over the
+        # reals usually lie inside, where float64 agrees
+        nice = witness.nicen(model, prop.body, prop.kind, inputs, keys, budget=budget)
+        found, r2 = float64.confirm(model, prop.body, prop.kind, nice, keys, budget=budget)
+        r = r2 if found is not None else r
+    if found is None:
+        if r.env_step is not None and not search.full_environment and model.assumptions:
+            raise _WidenEnvironment()
+        search.spurious = True
+        search.details["spurious"] = (f"depth {len(inputs)}: {float64.band_text(model, prop.body)} "
+                                      f"({r.reason} on the nearest float64 inputs)")
+        return None
+    verdict = Verdict.VIOLATED if prop.kind == "A[]" else Verdict.REACHABLE
+    return QueryResult(prop.text, prop.line, verdict, engine, search.budget.elapsed(), None,
+                       witness.to_trace(model, prop.text, r.steps), prop.description,
+                       tuple(search.details.items()))
 
 
 class _WidenEnvironment(Exception):
@@ -207,7 +285,7 @@ _BASES: dict = {}  # per process: unrollings shared by the queries of one cone
 def _base(search: _Search, kind: str, seed: int | None = None):
     """The shared encoder/solver for this cone: queries differ only in what they assert."""
     seed = search.options.seed if seed is None else seed
-    key = (kind, id(search.model), search.enc.cone, seed, id(search.lemmas))
+    key = (kind, id(search.model), search.enc.cone, seed, id(search.lemmas), search.options.semantics)
     hit = _BASES.get(key)
     if hit is not None and hit.model is search.model and hit.lemmas is search.lemmas:
         return hit
@@ -222,7 +300,7 @@ class _BMCBase:
 
     def __init__(self, search: _Search, seed: int):
         self.model, self.lemmas = search.model, search.lemmas
-        self.enc = Encoder(search.model, search.enc.cone, tag=f"bmc{len(_BASES)}")
+        self.enc = search.encoder(search.enc.cone, tag=f"bmc{len(_BASES)}")
         self.solver = search.solver(seed)
         self.u = self.enc.unroll(0)
 
@@ -241,7 +319,7 @@ class _KindBase:
 
     def __init__(self, search: _Search, seed: int):
         self.model, self.lemmas = search.model, search.lemmas
-        enc = self.enc = Encoder(search.model, search.enc.cone, tag=f"kind{len(_BASES)}")
+        enc = self.enc = search.encoder(search.enc.cone, tag=f"kind{len(_BASES)}")
         self.solver = search.solver(seed)
         pre = enc.arbitrary_state("ind")
         self.solver.add(enc.well_formed(pre))
@@ -251,6 +329,7 @@ class _KindBase:
         self.solver.add(self.st.environment)
 
 
+FLOAT64_WITNESS_TRY = 5  # the float64 encoding's satisfiable checks took 2-3 s where the reals' took 0.02-0.8 s
 SEEDS = 3  # NOTES: query times are heavy-tailed; a small portfolio of seeds helps
 SHORT_TRY = 1.0  # [s] a first short try per seed (wall time: leaves room for a loaded machine);
 #                  NOTES: a 10 s tail on one seed was 0.1 s on the next
@@ -345,6 +424,11 @@ class _BMC:
                     break
                 m = solver.model()
                 t0 = time.monotonic()
+                if s.float64:  # rounded to float64 inputs in any case
+                    out = _bmc_found(s, base.u, m, depth)
+                    if out is not None:
+                        return out
+                    break
                 m = _rational_model(solver, base.u.steps[:depth], m, goal,
                                     budget.capped(min(RATIONALIZE, max(0.0, s.rationalize_left)))) or m
                 s.rationalize_left -= time.monotonic() - t0
@@ -439,21 +523,26 @@ class _KInduction:
     def __init__(self, search: _Search):
         self.s = search
         self.solver = search.solver()
-        enc = self.enc = Encoder(search.model, search.enc.cone, tag="kind")
+        enc = self.enc = search.encoder(search.enc.cone, tag="kind")
         pre = enc.arbitrary_state("ind")
         self.solver.add(enc.well_formed(pre))
         self.solver.add(search.lemma_facts(enc, pre))
         self.u = enc.unroll(0, start=pre)
         self.alive = True
 
-    def step(self) -> bool:
-        """Try induction with ``len(path)`` assumed steps; True if proved."""
-        enc, s = self.enc, self.s
-        st = enc.extend(self.u)
+    def _next(self):
+        """One more step of the unrolling, its constraints in the solver; its invariant term."""
+        st = self.enc.extend(self.u)
         self.solver.add(st.constraints)
         self.solver.add(st.environment)
-        inv, side = s.inv(enc, st)
+        inv, side = self.s.inv(self.enc, st)
         self.solver.add(side)
+        return inv
+
+    def step(self) -> bool:
+        """Try induction with ``len(path)`` assumed steps; True if proved."""
+        s = self.s
+        inv = self._next()
         # a third of the time left at most: a k-induction check that times out would
         # otherwise leave BMC and Spacer nothing (Spacer then proved in 0.1 s a
         # property whose kind(4) check had taken all 3.4 s left)
@@ -469,13 +558,7 @@ class _KInduction:
 
     def advance(self) -> None:
         """Add a step where the invariant is assumed, without a check."""
-        enc, s = self.enc, self.s
-        st = enc.extend(self.u)
-        self.solver.add(st.constraints)
-        self.solver.add(st.environment)
-        inv, side = s.inv(enc, st)
-        self.solver.add(side)
-        self.solver.add(inv)
+        self.solver.add(self._next())
 
     @property
     def k(self) -> int:
@@ -484,8 +567,7 @@ class _KInduction:
 
 def _pdr(search: _Search) -> bool:
     """Spacer on the linear over-approximation; True if it proves the invariant."""
-    model = search.model
-    enc = Encoder(model, search.enc.cone, linear=True, tag="pdr")
+    enc = search.encoder(search.enc.cone, tag="pdr", linear=True)
     pre = enc.arbitrary_state("p")
     post = enc.arbitrary_state("n")
     st = enc.step(pre, 1)
@@ -550,7 +632,7 @@ def _witness_first(search: _Search):
     is then forgotten and the query runs as if it had not happened.
     """
     bmc = _BMC(search)
-    found = bmc.step(search.budget.capped(SHORT_TRY))
+    found = bmc.step(search.budget.capped(SHORT_TRY * (FLOAT64_WITNESS_TRY if search.float64 else 1)))
     if found is not None:
         return found, None
     if bmc.depth == 1:
@@ -560,6 +642,47 @@ def _witness_first(search: _Search):
     return None, None
 
 
+REALS_FIRST_DEPTH = 2  # float64: reals BMC depths tried first for A[] (their traces confirmed in float64) ...
+REALS_FIRST_TRY = 1.5  # [s] ... at most this long, and for E<> up to the depth bound, ...
+REALS_FIRST_WITNESS = 4.0  # [s] ... at most this long (a witness at depth 1 took 1.3 s under load)
+
+
+def _reals_first(search: _Search) -> QueryResult | None:
+    """float64: a counterexample (witness) of the reals encoding, confirmed on float64 inputs.
+
+    The float64 encoding's satisfiable checks are slow (seconds where the reals' take
+    tens of milliseconds); most float64 counterexamples are reals ones too. A reals trace
+    (nicened: round inputs, off the boundaries) that the float reference semantics shows
+    on float64 inputs is a float64 verdict like any other; anything else is forgotten and
+    the float64 engines run as before (proofs only ever come from the float64 encoding)."""
+    from dataclasses import replace as _replace
+
+    seconds = REALS_FIRST_TRY if search.prop.kind == "A[]" else REALS_FIRST_WITNESS
+    reals = _Search(search.model, search.prop, _replace(search.options, semantics="reals"), Lemmas(),
+                    search.budget.capped(seconds), full_environment=search.full_environment)
+    reals.full_budget = reals.budget
+    bmc = _BMC(reals)
+    try:
+        for _ in range(REALS_FIRST_DEPTH if search.prop.kind == "A[]" else search.options.depth):
+            found = bmc.step(reals.budget)
+            if found is not None and found.trace is not None:
+                from movemo.semantics import Interpreter
+
+                flat = Interpreter(search.model, exact=True).normalize_signals
+                inputs = [flat(st.signal_dict()) for st in found.trace.steps]
+                got = _float_found(search, inputs, found.engine)
+                if got is not None:
+                    return got
+                break
+            if not bmc.alive or bmc.stalled or reals.budget.left() <= 0:
+                break
+    except (_WidenEnvironment, InternalError, z3.Z3Exception):
+        pass
+    search.spurious = False
+    search.details.pop("spurious", None)
+    return None
+
+
 SIM_RESERVE = 0.1      # of the query's timeout kept for the simulation before ``unknown`` ...
 SIM_RESERVE_MAX = 2.0  # [s] ... but at most this
 SIM_STALL = 1.0        # [s] a BMC depth that takes longer first lets the simulation try ...
@@ -567,9 +690,12 @@ SIM_AFTER = 2.0        # [s] ... and so does a query that has run this long
 SIM_DEPTH = 3          # simulated runs are up to this many times the BMC depth long
 
 
-def _trace_result(search: _Search, inputs: list[dict], engine: str) -> QueryResult:
-    """A found run (exact, flat inputs): replayed, nicened, made a trace."""
+def _trace_result(search: _Search, inputs: list[dict], engine: str) -> QueryResult | None:
+    """A found run (exact, flat inputs): replayed, nicened, made a trace (float64: None
+    where the monitor's semantics does not show it)."""
     model, prop = search.model, search.prop
+    if search.float64:
+        return _float_found(search, inputs, engine)
     r = witness.replay(model, prop.body, prop.kind, inputs)
     if not r.ok:
         raise InternalError(f"{engine} trace for {prop.text!r} does not replay: {r.reason}")
@@ -666,6 +792,10 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
     search = _Search(model, prop, options, lemmas, engines, full_environment=full_environment)
     search.full_budget = budget
     bmc = probed = None
+    if search.float64 and use_bmc:
+        found = _reals_first(search)
+        if found is not None:
+            return found
     if use_kind and use_bmc and prop.kind == "E<>":
         found, probed = _witness_first(search)
         if found is not None:
@@ -711,6 +841,8 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
         found = _simulate(search, min(budget.left(), max(reserve, SIM_RESERVE_MAX)))
         if found is not None:
             return found
+    if search.spurious and search.float64:
+        return _result(search, Verdict.UNKNOWN, "bmc", "rounding: " + search.details["spurious"])
     if search.spurious:
         return _result(search, Verdict.UNKNOWN, "bmc", "spurious counterexample: " + search.details["spurious"])
     if search.unknown_reason and search.bmc_depth_done < options.depth:

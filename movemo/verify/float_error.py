@@ -26,23 +26,7 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 
-from movemo.lang.expr import (
-    At,
-    AutoReward,
-    Binary,
-    BoolLit,
-    Call,
-    Clock,
-    Expr,
-    ExprWalker,
-    Ite,
-    Num,
-    Pow,
-    Signal,
-    TotalReward,
-    Unary,
-    Var,
-)
+from movemo.lang import expr as ex
 
 __all__ = ["Bound", "UNIT_ROUNDOFF", "SUBNORMAL_FLOOR", "LIBM_ULPS", "error_bound", "comparison_band",
            "ulp", "ulps_between"]
@@ -118,11 +102,11 @@ def _widen(x: float, up: bool) -> Fraction:
     return f + step if up else f - step
 
 
-class _Errors(ExprWalker):
+class _Errors(ex.ExprWalker):
     def __init__(self, ranges: dict[str, Bound]):
         self.ranges = ranges
 
-    def walk_Num(self, n: Num) -> Bound:
+    def walk_Num(self, n: ex.Num) -> Bound:
         v = n.value
         try:
             f = Fraction(float(v))
@@ -130,39 +114,39 @@ class _Errors(ExprWalker):
             return Bound(v, v, None)
         return Bound(v, v, abs(f - v))
 
-    def walk_BoolLit(self, n: BoolLit) -> Bound:
+    def walk_BoolLit(self, n: ex.BoolLit) -> Bound:
         return Bound(Fraction(int(n.value)), Fraction(int(n.value)), Fraction(0))
 
     def _read(self, key: str) -> Bound:
         return self.ranges.get(key, Bound(None, None, None))
 
-    def walk_Signal(self, n: Signal) -> Bound:
+    def walk_Signal(self, n: ex.Signal) -> Bound:
         b = self._read(n.key)
         # a signal is a float64 input: both semantics read the same number
         return Bound(b.lo, b.hi, Fraction(0) if b.err is None else b.err)
 
-    def walk_Var(self, n: Var) -> Bound:
+    def walk_Var(self, n: ex.Var) -> Bound:
         return self._read(n.name)
 
-    def walk_Clock(self, n: Clock) -> Bound:
+    def walk_Clock(self, n: ex.Clock) -> Bound:
         return self._read(n.name)
 
-    def walk_At(self, n: At) -> Bound:
+    def walk_At(self, n: ex.At) -> Bound:
         return Bound(Fraction(0), Fraction(1), Fraction(0))
 
-    def walk_AutoReward(self, n: AutoReward) -> Bound:
+    def walk_AutoReward(self, n: ex.AutoReward) -> Bound:
         return self._read(f"{n.automaton}.reward")
 
-    def walk_TotalReward(self, n: TotalReward) -> Bound:
+    def walk_TotalReward(self, n: ex.TotalReward) -> Bound:
         return self._read("reward")
 
-    def walk_Unary(self, n: Unary) -> Bound:
+    def walk_Unary(self, n: ex.Unary) -> Bound:
         a = self.walk(n.arg)
         if n.op == "!":
             return a
         return Bound(None if a.hi is None else -a.hi, None if a.lo is None else -a.lo, a.err)
 
-    def walk_Binary(self, n: Binary) -> Bound:
+    def walk_Binary(self, n: ex.Binary) -> Bound:
         a, b = self.walk(n.left), self.walk(n.right)
         op = n.op
         if op in ("&&", "||", "<", "<=", ">", ">=", "==", "!="):
@@ -202,7 +186,7 @@ class _Errors(ExprWalker):
         mag = Bound(lo, hi, None).magnitude
         return Bound(lo, hi, _add(carried, _round(_add(mag, carried))))
 
-    def walk_Pow(self, n: Pow) -> Bound:
+    def walk_Pow(self, n: ex.Pow) -> Bound:
         if n.exponent == 0:
             return Bound(Fraction(1), Fraction(1), Fraction(0))
         base = self.walk(n.base)
@@ -215,7 +199,7 @@ class _Errors(ExprWalker):
             acc = Bound(lo, hi, _add(carried, _round(_add(mag, carried))))
         return acc
 
-    def walk_Ite(self, n: Ite) -> Bound:
+    def walk_Ite(self, n: ex.Ite) -> Bound:
         t, o = self.walk(n.then), self.walk(n.other)
         lo = None if t.lo is None or o.lo is None else min(t.lo, o.lo)
         hi = None if t.hi is None or o.hi is None else max(t.hi, o.hi)
@@ -228,7 +212,7 @@ class _Errors(ExprWalker):
         err = None if t.err is None or o.err is None or width is None else width + max(t.err, o.err)
         return Bound(lo, hi, err)
 
-    def walk_Call(self, n: Call) -> Bound:
+    def walk_Call(self, n: ex.Call) -> Bound:
         args = [self.walk(a) for a in n.args]
         if n.fn == "abs":
             a = args[0]
@@ -282,7 +266,7 @@ class _Errors(ExprWalker):
         return Bound(lo, hi, carried + own)
 
 
-def error_bound(expr: Expr, ranges: dict[str, Bound]) -> Bound:
+def error_bound(expr: ex.Expr, ranges: dict[str, Bound]) -> Bound:
     """The exact value's interval and the float64 error of ``expr``.
 
     ``ranges`` maps what ``expr`` reads (flat signal keys, variable and clock names,
@@ -292,7 +276,7 @@ def error_bound(expr: Expr, ranges: dict[str, Bound]) -> Bound:
     return _Errors(ranges).walk(expr)
 
 
-def comparison_band(expr: Expr, ranges: dict[str, Bound]) -> Fraction | None:
+def comparison_band(expr: ex.Expr, ranges: dict[str, Bound]) -> Fraction | None:
     """Width of the band around the boundaries of ``expr``'s comparisons outside which
     float64 and the reals decide them alike: the largest ``err(a) + err(b)`` of its
     comparisons ``a op b`` (0 when every comparison is exact; None: unbounded)."""
@@ -301,16 +285,16 @@ def comparison_band(expr: Expr, ranges: dict[str, Bound]) -> Fraction | None:
     stack = [expr]
     while stack:
         e = stack.pop()
-        if isinstance(e, Binary) and e.op in ("<", "<=", ">", ">=", "==", "!="):
+        if isinstance(e, ex.Binary) and e.op in ("<", "<=", ">", ">=", "==", "!="):
             a, b = w.walk(e.left), w.walk(e.right)
             band = _add(a.err, b.err)
             if band is None or worst is None:
                 return None
             worst = max(worst, band)
-        elif isinstance(e, Unary) and e.op == "!":
+        elif isinstance(e, ex.Unary) and e.op == "!":
             stack.append(e.arg)
-        elif isinstance(e, Binary) and e.op in ("&&", "||"):
+        elif isinstance(e, ex.Binary) and e.op in ("&&", "||"):
             stack.extend((e.left, e.right))
-        elif isinstance(e, Ite):
+        elif isinstance(e, ex.Ite):
             stack.append(e.cond)
     return worst

@@ -449,7 +449,7 @@ def candidate_terms(enc: Encoder, cands: list[Candidate], s: StateVars) -> list:
     """
     out: list = [None] * len(cands)
     sub = []
-    fast = not enc.linear and s.started is not False
+    fast = not enc.linear and not enc.float64 and s.started is not False  # (the canonical terms are the reals')
     for n, c in enumerate(cands):
         if fast and _substitutable(c):
             sub.append(n)
@@ -522,11 +522,15 @@ def _simulate_filter(model: Model, cands: list[Candidate], steps: int = 150, see
     return dead
 
 
-def houdini(model: Model, timeout: float = 10.0, seed: int = 0) -> tuple[int, ...]:
-    """Indices of the largest jointly inductive subset of :func:`candidates` (see module doc)."""
+def houdini(model: Model, timeout: float = 10.0, seed: int = 0, float64: bool = False) -> tuple[int, ...]:
+    """Indices of the largest jointly inductive subset of :func:`candidates` (see module doc).
+
+    ``float64``: inductive for the float64 encoding (``Encoder(float64=True)``), the
+    lemmas the float64 queries may use: what holds over the reals need not hold for the
+    rounded monitor, so each semantics derives its own (``Lemmas.semantics``)."""
     cands = candidates(model)
     sim_dead = _simulate_filter(model, cands, seed=seed)
-    enc = Encoder(model, cone_of(model, (), everything=True), tag="houdini")
+    enc = Encoder(model, cone_of(model, (), everything=True), tag="houdini", float64=float64)
     # 1. true in the initial state (psig is irrelevant there: started is false)
     init = enc.initial_state()
     alive = []

@@ -50,26 +50,8 @@ from typing import Any
 
 import z3
 
-from movemo.lang.expr import (
-    COMPARE_OPS,
-    At,
-    AutoReward,
-    Binary,
-    Call,
-    Clock,
-    Expr,
-    Num,
-    Pow,
-    Signal,
-    TotalReward,
-    Unary,
-    Var,
-    children,
-    implies,
-    iter_nodes,
-    reads,
-    to_text,
-)
+from movemo.lang import expr as ex
+from movemo.lang.expr import At, AutoReward, Binary, Call, Clock, Expr, Num, Pow, TotalReward, Unary, iter_nodes, reads
 from movemo.lang.model import Model
 from movemo.lang.properties import Property
 from movemo.semantics import State, StepResult
@@ -158,7 +140,7 @@ def _clock_uses(e: Expr, out: dict, parent_ok: bool = False) -> None:
         if not parent_ok:
             out[e.name] = "exact"
         return
-    if isinstance(e, Binary) and e.op in COMPARE_OPS:
+    if isinstance(e, Binary) and e.op in ex.COMPARE_OPS:
         for side, other in ((e.left, e.right), (e.right, e.left)):
             if isinstance(side, Clock) and isinstance(other, Num):
                 if out.get(side.name) != "exact":
@@ -166,7 +148,7 @@ def _clock_uses(e: Expr, out: dict, parent_ok: bool = False) -> None:
             else:
                 _clock_uses(side, out)
         return
-    for n in children(e):
+    for n in ex.children(e):
         _clock_uses(n, out)
 
 
@@ -270,7 +252,7 @@ def _influence(model: Model, exprs: list[Expr]) -> tuple[set, set, set, set]:
         if not todo:
             continue
         for n in iter_nodes(todo.pop()):
-            if isinstance(n, Var) and n.name not in vs:
+            if isinstance(n, ex.Var) and n.name not in vs:
                 vs.add(n.name)
                 writer(n.name)
             elif isinstance(n, Clock) and n.name not in cs:
@@ -281,7 +263,7 @@ def _influence(model: Model, exprs: list[Expr]) -> tuple[set, set, set, set]:
             elif isinstance(n, TotalReward):
                 todo.append(model.reward)
                 new_autos.extend(name for name, _w in model.weights)
-            elif isinstance(n, Signal) and n.prev:  # prev(x) of the checked tree
+            elif isinstance(n, ex.Signal) and n.prev:  # prev(x) of the checked tree
                 ps.add(n.key)
     return autos, vs, cs, ps
 
@@ -504,6 +486,10 @@ def _run(model: Model, inputs: list[dict]) -> tuple[list[StepResult], list[State
     return results, states, it, ""
 
 
+#: what :func:`check_lasso` says where the query itself is undefined (a division by zero)
+UNDEFINED_QUERY = "the query is undefined"
+
+
 def check_lasso(model: Model, rule: LoopRule, inputs: list[dict], loop_start: int,
                 judge: Callable[[list[dict], int], str | None],
                 values: dict[str, Expr]) -> tuple[str | None, list[StepResult]]:
@@ -519,9 +505,12 @@ def check_lasso(model: Model, rule: LoopRule, inputs: list[dict], loop_start: in
     # evaluate the named expressions step by step (a second run: the interpreter's post-state)
     it2 = witness.exact_interpreter(model)
     per_step = []
-    for sv in inputs:
+    for k, sv in enumerate(inputs, 1):
         it2.step(sv)
-        per_step.append({name: it2.evaluate(e) for name, e in values.items()})
+        try:
+            per_step.append({name: it2.evaluate(e) for name, e in values.items()})
+        except witness.UNDEFINED as e:  # the query divides by zero there: the lasso shows nothing
+            return f"{UNDEFINED_QUERY} at step {k}: {e}", results
     n = len(inputs)
     diff = rule.states_equal(states[loop_start - 1], states[n])
     if diff is not None:
@@ -561,6 +550,8 @@ def _accept(model: Model, rule: LoopRule, found: _Found, judge, values, query: s
                 return None, f"spurious lasso (found through over-approximated functions): {problem}"
             if witness.first_error(model, found.inputs) is not None:
                 return None, f"the lasso runs into a model error: {problem}"
+            if problem.startswith(UNDEFINED_QUERY):  # the solver's x / 0 is any value: no lasso
+                return None, f"no lasso: {problem}"
             raise InternalError(f"lasso for {query!r} does not replay: {problem}")
         inputs = found.inputs
     inputs = _nicen(model, inputs, keys, ok, min(0.5, max(0.05, budget.left() / 8)) if budget else 0.25)
@@ -680,18 +671,27 @@ def _bounded_after(model: Model, cone: Cone, first: Callable, then: Callable, le
                    budget: Budget, seed: int) -> int | None:
     """The least K <= depth such that no path from a lemma state has ``first`` at step 1 and
     ``then`` at steps 1..K+1 (so ``first`` is followed by ``¬then`` within K steps)."""
-    enc, s, u = _from_lemma_state(model, cone, lemmas, seed, "b0")
+    def step(enc, st, side: list, k: int) -> tuple[list, list]:
+        return [then(enc, st, side)] + ([first(enc, st, side)] if k == 0 else []), []
+
+    return _least_k(model, cone, lemmas, seed, "b0", depth, budget, step)
+
+
+def _least_k(model: Model, cone: Cone, lemmas: Lemmas, seed: int, tag: str, depth: int, budget: Budget,
+             step: Callable) -> int | None:
+    """The least K <= depth such that, unrolled from a lemma state, the facts ``step(enc, st,
+    side, k)`` gives for steps 0..K (and its assumptions at step K) are unsatisfiable; None
+    when the budget runs out or Z3 gives up."""
+    enc, s, u = _from_lemma_state(model, cone, lemmas, seed, tag)
     for k in range(depth + 1):
         if budget.left() <= 0:
             return None
         st = enc.extend(u)
         side: list = []
-        facts = [then(enc, st, side)]
-        if k == 0:
-            facts.append(first(enc, st, side))
+        facts, assumptions = step(enc, st, side, k)
         s.add(st.constraints + st.environment + side + facts)
         s.set("timeout", budget.ms())
-        res = s.check()
+        res = s.check(*assumptions)
         if res == z3.unsat:
             return k
         if res == z3.unknown:
@@ -725,7 +725,7 @@ def check_liveness(model: Model, prop: Property, options: VerifyOptions, lemmas:
     phi, psi = prop.body, prop.target
     if prop.kind == "-->":
         assert psi is not None  # the parser gives every --> its ψ
-        same = _safety(model, "A[]", implies(phi, psi), f"A[] ({to_text(phi)}) imply ({to_text(psi)})",
+        same = _safety(model, "A[]", ex.implies(phi, psi), f"A[] ({ex.to_text(phi)}) imply ({ex.to_text(psi)})",
                        options, lemmas, budget.capped(budget.left() / 4))
         if same.verdict == Verdict.PROVED:
             return _result(prop, Verdict.PROVED, f"{same.engine} (A[] φ => ψ)", budget)
@@ -1019,19 +1019,8 @@ def _reward_tail(model: Model, cone: Cone, not_prog: Expr, reward: Expr, lemmas:
                  budget: Budget, seed: int) -> int | None:
     """The least K <= depth such that, from every lemma state, K + 1 steps without progress
     end with a reward <= 0 (so every step of a loop without progress has a reward <= 0)."""
-    enc, s, u = _from_lemma_state(model, cone, lemmas, seed, "t0")
-    for k in range(depth + 1):
-        if budget.left() <= 0:
-            return None
-        st = enc.extend(u)
-        side: list = []
+    def step(enc, st, side: list, k: int) -> tuple[list, list]:
         np_t = _holds(enc, not_prog, st, side)
-        r = _holds(enc, reward, st, side)
-        s.add(st.constraints + st.environment + side + [np_t])
-        s.set("timeout", budget.ms())
-        res = s.check(r > 0)
-        if res == z3.unsat:
-            return k
-        if res == z3.unknown:
-            return None
-    return None
+        return [np_t], [_holds(enc, reward, st, side) > 0]
+
+    return _least_k(model, cone, lemmas, seed, "t0", depth, budget, step)

@@ -163,23 +163,18 @@ def _negate(e: Expr) -> Expr:
 
 # --------------------------------------------------------------------------- model edits
 def _with_edge(model: Model, auto: str, index: int, **changes) -> Model:
-    autos = []
-    for a in model.automata:
-        if a.name == auto:
-            edges = tuple(dataclasses.replace(e, **changes) if e.index == index else e for e in a.edges)
-            a = dataclasses.replace(a, edges=edges)
-        autos.append(a)
-    return dataclasses.replace(model, automata=tuple(autos))
+    return _with_automaton(model, auto, lambda a: dataclasses.replace(a, edges=tuple(
+        dataclasses.replace(e, **changes) if e.index == index else e for e in a.edges)))
 
 
 def _with_location(model: Model, auto: str, loc: str, **changes) -> Model:
-    autos = []
-    for a in model.automata:
-        if a.name == auto:
-            locs = tuple(dataclasses.replace(l, **changes) if l.name == loc else l for l in a.locations)
-            a = dataclasses.replace(a, locations=locs)
-        autos.append(a)
-    return dataclasses.replace(model, automata=tuple(autos))
+    return _with_automaton(model, auto, lambda a: dataclasses.replace(a, locations=tuple(
+        dataclasses.replace(l, **changes) if l.name == loc else l for l in a.locations)))
+
+
+def _with_automaton(model: Model, auto: str, change) -> Model:
+    """``model`` with automaton ``auto`` replaced by ``change(auto)``."""
+    return dataclasses.replace(model, automata=tuple(change(a) if a.name == auto else a for a in model.automata))
 
 
 def _where(model: Model, pos) -> str:

@@ -17,7 +17,7 @@ from movemo.trace import EXACT_DIGITS, Trace, _fits, _put, _short_decimal, exact
 from movemo.trace import Step as TraceStep
 
 __all__ = ["Verdict", "VerifyOptions", "QueryResult", "Trace", "TraceStep", "InternalError",
-           "json_number", "exact_text", "EXACT_DIGITS"]
+           "json_number", "exact_text", "EXACT_DIGITS", "SEMANTICS", "combine_semantics"]
 
 
 class InternalError(RuntimeError):
@@ -54,6 +54,9 @@ class Verdict(str, enum.Enum):  # noqa: UP042  (kept as it is: verdicts are thei
         return self.value
 
 
+SEMANTICS = ("reals", "float64", "both")
+
+
 @dataclass(frozen=True)
 class VerifyOptions:
     """How hard to try.
@@ -66,6 +69,11 @@ class VerifyOptions:
         engine: ``auto`` (all engines), ``bmc``, ``kind`` (k-induction), ``pdr`` or ``grid``.
         seed: Z3 random seed (a small portfolio of seeds is derived from it).
         grid_step: step of the grid engine (``engine="grid"`` only).
+        semantics: what the queries are decided for: ``reals`` (the mathematical
+            reals), ``float64`` (the float64 monitor: a ``proved`` holds for every run
+            of the compiled monitor on in-range finite signals, a trace is one the
+            monitor reproduces bit for bit), or ``both`` (each query in both; the
+            result is the float64 one with the reals verdict beside it).
     """
 
     depth: int = 30
@@ -75,6 +83,7 @@ class VerifyOptions:
     engine: str = "auto"
     seed: int = 0
     grid_step: float | None = None
+    semantics: str = "reals"
 
     def __post_init__(self):
         if self.depth < 1:
@@ -85,6 +94,8 @@ class VerifyOptions:
             raise ValueError(f"jobs must be >= 1, got {self.jobs}")
         if self.engine not in ("auto", "bmc", "kind", "pdr", "grid"):
             raise ValueError(f"engine must be auto, bmc, kind, pdr or grid, got {self.engine!r}")
+        if self.semantics not in SEMANTICS:
+            raise ValueError(f"semantics must be reals, float64 or both, got {self.semantics!r}")
 
 
 @dataclass(frozen=True)
@@ -108,10 +119,20 @@ class QueryResult:
     # signals only: the model has no post-state there)
     model_error: str | None = None
     error_trace: Trace | None = None
+    semantics: str = "reals"           # reals | float64 (``both``: float64, with the reals answer in ``reals``)
+    reals: QueryResult | None = field(default=None, compare=False)
+
+    @property
+    def differs(self) -> bool:
+        """``both``: the float64 verdict is not the reals one (both decided: an ``unknown``
+        on either side is no difference, only an answer missing)."""
+        return (self.reals is not None and Verdict.UNKNOWN not in (self.verdict, self.reals.verdict)
+                and self.reals.verdict != self.verdict)
 
     def to_json(self) -> dict:
         out: dict[str, Any] = {"query": self.query, "line": self.line, "verdict": self.verdict.value,
-                               "engine": self.engine, "seconds": round(self.seconds, 4)}
+                               "engine": self.engine, "seconds": round(self.seconds, 4),
+                               "semantics": self.semantics}
         if self.reason:
             out["reason"] = self.reason
         if self.description:
@@ -128,4 +149,15 @@ class QueryResult:
             out["model_error"] = self.model_error
             if self.error_trace is not None:
                 out["error_trace"] = self.error_trace.to_json()
+        if self.reals is not None:
+            out["reals"] = self.reals.to_json()
+            out["differs"] = self.differs
         return out
+
+
+def combine_semantics(reals: list[QueryResult], float64: list[QueryResult]) -> list[QueryResult]:
+    """``semantics="both"``: per query the float64 result (what the monitor runs), with
+    the reals one in ``reals`` (``differs`` marks the queries whose verdicts differ)."""
+    from dataclasses import replace
+
+    return [replace(f, semantics="float64", reals=replace(r, semantics="reals")) for r, f in zip(reals, float64)]

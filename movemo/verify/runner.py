@@ -2,10 +2,11 @@
 
 Layout of one ``verify`` run:
 
-1. a forked child derives the lemmas (Houdini, :mod:`movemo.verify.invariants`);
-   meanwhile the parent translates every lemma candidate to Z3 once, on canonical
-   states, so that the workers forked next inherit the terms (each encoder then gets
-   its lemma facts by one ``z3.substitute``);
+1. a forked child derives the lemmas (Houdini, :mod:`movemo.verify.invariants`; an
+   answer of an earlier run on the same model is taken from :mod:`movemo.verify.lemma_cache`
+   once it proves jointly inductive again); meanwhile the parent translates every
+   lemma candidate to Z3 once, on canonical states, so that the workers forked next
+   inherit the terms (each encoder then gets its lemma facts by one ``z3.substitute``);
 2. ``jobs`` forked workers (forked after z3 is imported, so a worker starts in
    milliseconds) take queries (and the sanity checks) one at a time from the parent;
    a query that runs past ``timeout`` gets its worker killed and answers ``unknown
@@ -16,8 +17,10 @@ Layout of one ``verify`` run:
    already encoded (the per-process encodings of :mod:`movemo.verify.engines` are
    shared by the queries of one cone), so each cone is encoded about once. Under a
    ``deadline`` the queries start in file order (which ones get answered stays as
-   documented). The sanity checks never take more than half the workers (with one
-   worker they come after the queries), so a tight deadline still answers queries.
+   documented). Under a deadline the sanity checks never take more than half the
+   workers (with one worker they come after the queries), so a tight deadline still
+   answers queries; without one they start on as many workers as they are (two), which
+   takes them off the end of the run (the reward ranges are the longest task).
 4. A ``deadline`` holds end to end: the lemma derivation (candidates, the shared
    terms, Houdini) gets at most :data:`LEMMA_SHARE` of it, then the workers the rest.
 5. With ``phases`` (a dict), :func:`verify_properties` records where the wall time
@@ -56,6 +59,10 @@ __all__ = ["verify_properties", "verify_property", "derive_lemmas", "run_tasks",
 
 GRACE = 0.5  # [s] beyond the query's own budget before the worker is killed
 LEMMA_SHARE = 0.5  # of a --deadline, at most spent deriving lemmas before the queries start
+LEMMA_SECONDS = 10.0  # [s] Houdini's limit (at most --timeout) ...
+LEMMA_SECONDS_PER_AUTOMATON = 0.3  # [s] ... raised for large models: Houdini took 4.6 s at 48 automata and
+#                                    11 s at 96 on a quiet machine here, 21 s to over 30 s at 96 under a load
+#                                    of 6 to 9 on 2 cores; without lemmas most proofs of big models fail
 
 
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
@@ -103,19 +110,33 @@ def _watch_parent(parent_pid: int, period: float = WATCH_PERIOD) -> None:
     os._exit(1)
 
 
-def _lemma_child(conn, model: Model, timeout: float, seed: int, parent_pid: int, inherited) -> None:
-    from movemo.verify.invariants import houdini
-
+def _lemma_child(conn, model: Model, timeout: float, seed: int, parent_pid: int, inherited,
+                 float64: bool = False) -> None:
     _die_with_parent(parent_pid, inherited)
     try:
-        conn.send(("ok", houdini(model, timeout=timeout, seed=seed)))
+        conn.send(("ok", _houdini_cached(model, timeout, seed, float64)))
     except BaseException:  # noqa: BLE001 - reported to the parent
         conn.send(("error", traceback.format_exc()))
 
 
+def _houdini_cached(model: Model, timeout: float, seed: int, float64: bool) -> tuple[int, ...]:
+    """Houdini's answer, from :mod:`movemo.verify.lemma_cache` when an entry is there and
+    proves jointly inductive again (one solver call instead of Houdini's rounds)."""
+    from movemo.verify import lemma_cache
+    from movemo.verify.invariants import candidates, houdini
+
+    cands = candidates(model)
+    hit = lemma_cache.load(model, cands, float64, seed)
+    if hit is not None and lemma_cache.inductive(model, cands, hit, timeout, seed, float64):
+        return hit
+    keep = houdini(model, timeout=timeout, seed=seed, float64=float64)
+    lemma_cache.store(model, cands, keep, float64, seed)
+    return keep
+
+
 def derive_lemmas(model: Model, timeout: float = 10.0, seed: int = 0,
                   meanwhile: Callable[[], Any] | None = None, t_end: float | None = None,
-                  phases: dict | None = None) -> Lemmas:
+                  phases: dict | None = None, semantics: str = "reals") -> Lemmas:
     """Candidates and the jointly inductive subset, computed in a killable child.
 
     ``meanwhile`` runs in this process while the child works (the second core is
@@ -124,7 +145,8 @@ def derive_lemmas(model: Model, timeout: float = 10.0, seed: int = 0,
     candidates stop at it and the child is killed then. Lemmas not derived in time
     are not used, which costs proofs, never soundness. ``phases`` gets the seconds of
     ``lemma_candidates``, ``lemma_terms`` (``meanwhile``) and ``houdini`` (the child,
-    from its start until its answer or its end).
+    from its start until its answer or its end). ``semantics``: the encoding Houdini
+    proves them in (``reals`` or ``float64``; lemmas hold in that one only).
     """
     from movemo.verify.invariants import DeadlineReached, candidates
 
@@ -137,7 +159,8 @@ def derive_lemmas(model: Model, timeout: float = 10.0, seed: int = 0,
         clock.lap("lemma_candidates")
     ctx = mp.get_context("fork")
     a, b = ctx.Pipe(duplex=False)
-    p = ctx.Process(target=_lemma_child, args=(b, model, timeout, seed, os.getpid(), (a,)), daemon=True)
+    p = ctx.Process(target=_lemma_child, args=(b, model, timeout, seed, os.getpid(), (a,), semantics == "float64"),
+                    daemon=True)
     keep: tuple[int, ...] = ()
     try:
         p.start()
@@ -165,7 +188,7 @@ def derive_lemmas(model: Model, timeout: float = 10.0, seed: int = 0,
             p.join()
         a.close()
         b.close()
-    return Lemmas(cands, keep)
+    return Lemmas(cands, keep, semantics)
 
 
 class _Clock:
@@ -378,15 +401,17 @@ def verify_properties(model: Model, props, options: VerifyOptions | None = None,
     exceeds ``workers``), and ``total``: where a run's time goes, cheaply."""
     options = options or VerifyOptions()
     props = tuple(props)
+    if options.semantics == "both":  # movemo.verify.results.combine_semantics
+        return _both(model, props, options, sanity, sanity_out, phases)
     t0 = time.monotonic()
     if options.engine == "grid":
         return _grid_all(model, props, options, t0)
     # under a deadline the lemmas get at most a share of it; the queries the rest
     lemma_end = None if options.deadline is None else t0 + LEMMA_SHARE * options.deadline
     clock = _Clock(phases)
-    lemmas = derive_lemmas(model, timeout=min(10.0, options.timeout), seed=options.seed,
+    lemmas = derive_lemmas(model, timeout=lemma_seconds(model, options), seed=options.seed,
                            meanwhile=lambda: prepare_lemma_terms(model, t_end=lemma_end), t_end=lemma_end,
-                           phases=phases)
+                           phases=phases, semantics=options.semantics)
     clock.lap("lemmas")
     deadline = None if options.deadline is None else max(0.0, options.deadline - (time.monotonic() - t0))
 
@@ -394,7 +419,9 @@ def verify_properties(model: Model, props, options: VerifyOptions | None = None,
         if isinstance(task, str):  # "sanity:<part>"
             from movemo.verify.sanity import run_sanity_checks
 
-            return run_sanity_checks(model, timeout=options.timeout, lemmas=lemmas, parts=(task.split(":")[1],))
+            # the sanity checks encode the reals: float64 lemmas need not hold there
+            sane = lemmas if lemmas.semantics == "reals" else Lemmas()
+            return run_sanity_checks(model, timeout=options.timeout, lemmas=sane, parts=(task.split(":")[1],))
         return _check(model, props[task], options, lemmas, Budget(options.timeout))
 
     def on_timeout(task, why):
@@ -412,8 +439,8 @@ def verify_properties(model: Model, props, options: VerifyOptions | None = None,
     # under a deadline, file order decides which queries are answered (as documented)
     in_order = options.deadline is not None
     queries = list(range(len(props))) if in_order else _by_cost(props, cones)
-    # the sanity checks share the workers with the queries: at most half of them (one
-    # of two) at a time, and with a single worker they come after the queries
+    # the sanity checks share the workers with the queries: under a deadline at most half
+    # of them (one of two) at a time, and with a single worker they come after the queries
     tasks: list = sanity_tasks + queries if options.jobs > 1 else queries + sanity_tasks
     key_of = None if in_order else (lambda t: None if isinstance(t, str) else cones[t])
     stopped = None
@@ -422,7 +449,7 @@ def verify_properties(model: Model, props, options: VerifyOptions | None = None,
     try:
         res = run_tasks(tasks, run, lambda t: options.timeout * (2 if isinstance(t, str) else 1), options.jobs,
                         deadline, on_timeout, key_of=key_of, capped=lambda t: isinstance(t, str),
-                        cap=max(1, options.jobs // 2), seconds=took)
+                        cap=max(1, options.jobs // 2) if in_order else options.jobs, seconds=took)
     except TasksInterrupted as e:  # Ctrl-C or SIGTERM: the workers are gone; report what was answered
         res, stopped = e.results, e
     clock.lap("workers")
@@ -434,7 +461,7 @@ def verify_properties(model: Model, props, options: VerifyOptions | None = None,
         r = res.get(i)
         if r is None:
             r = QueryResult(p.text, p.line, Verdict.UNKNOWN, "-", 0.0, why, None, p.description)
-        out.append(r)
+        out.append(dataclasses.replace(r, semantics=options.semantics))
     if sanity_out is not None:
         for t in ("sanity:structure", "sanity:rewards"):  # reported in this order, whichever ran first
             if t in sanity_tasks:
@@ -444,6 +471,28 @@ def verify_properties(model: Model, props, options: VerifyOptions | None = None,
     if stopped is not None:
         raise Interrupted(out) from stopped
     return out
+
+
+def _both(model: Model, props, options: VerifyOptions, sanity: bool, sanity_out: list | None,
+          phases: dict | None) -> list[QueryResult]:
+    """``semantics="both"``: every query in the reals (with the sanity checks) and in
+    float64, one after the other (a ``deadline`` split between them)."""
+    from movemo.verify.results import combine_semantics
+
+    half = None if options.deadline is None else options.deadline / 2
+    t0 = time.monotonic()
+    reals = verify_properties(model, props, dataclasses.replace(options, semantics="reals", deadline=half),
+                              sanity, sanity_out, phases)
+    left = None if options.deadline is None else max(0.001, options.deadline - (time.monotonic() - t0))
+    f64 = verify_properties(model, props, dataclasses.replace(options, semantics="float64", deadline=left))
+    if phases is not None:
+        phases["total"] = time.monotonic() - t0
+    return combine_semantics(reals, f64)
+
+
+def lemma_seconds(model: Model, options: VerifyOptions) -> float:
+    """How long Houdini may take: :data:`LEMMA_SECONDS`, more for many automata, never past ``timeout``."""
+    return min(options.timeout, max(LEMMA_SECONDS, LEMMA_SECONDS_PER_AUTOMATON * len(model.automata)))
 
 
 def _task_phases(phases: dict, took: dict) -> None:
@@ -458,6 +507,10 @@ def _task_phases(phases: dict, took: dict) -> None:
 
 def _check(model: Model, prop: Property, options: VerifyOptions, lemmas: Lemmas, budget: Budget) -> QueryResult:
     """The engine for the query's kind: safety, liveness (lassos) or bounds (sup/inf)."""
+    if options.semantics == "float64" and prop.kind not in ("A[]", "E<>"):
+        return QueryResult(prop.text, prop.line, Verdict.UNKNOWN, "-", 0.0,
+                           f"{prop.kind} queries are decided over the reals only (--semantics reals)",
+                           None, prop.description)
     if prop.kind in ("A<>", "E[]", "-->"):
         from movemo.verify.liveness import check_liveness
 
@@ -466,8 +519,14 @@ def _check(model: Model, prop: Property, options: VerifyOptions, lemmas: Lemmas,
         from movemo.verify.bounds import check_bound
 
         return check_bound(model, prop, options, lemmas, budget)
+    if options.engine == "auto" and options.semantics == "reals":  # (composition is over the reals)
+        from movemo.verify.compose import check_composed
+
+        composed = check_composed(model, prop, lemmas, budget)  # None: not decided that way
+        if composed is not None:
+            return composed
     r = check_property(model, prop, options, lemmas, budget)
-    if r.verdict == Verdict.VIOLATED and r.trace is not None and budget.left() > 0:
+    if r.verdict == Verdict.VIOLATED and r.trace is not None and budget.left() > 0 and options.semantics == "reals":
         import z3
 
         from movemo.verify.region import violation_region

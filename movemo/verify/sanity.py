@@ -15,15 +15,23 @@ and every model answers all the questions it happens to satisfy.
   arguments that overflow float64 (error, with the run that reaches it);
 - variable ranges and location invariants that can be violated (error, with the
   depth of a counterexample) or could not be proved (warning);
+- guards that float64 (the monitor) decides differently from the reals at reachable
+  values (warning ``float-band``): a comparison whose float64 band (the rounding error
+  of its two sides, :func:`movemo.verify.float_error.comparison_band`) contains values
+  within the signal ranges and derived intervals, and a float64 input at which the two
+  semantics really decide it differently (found by a search, which proves nothing when
+  it finds none), with the band and the change that makes the difference vanish;
 - the range of every automaton's reward and of the combined reward over reachable
   steps (severity ``info``): exact where a witness attains the bound, else a bound.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Any
 
 import z3
 
@@ -34,7 +42,7 @@ from movemo.verify.cone import cone_of, with_environment
 from movemo.verify.encode import Encoder, q, value_of
 from movemo.verify.invariants import lemma_terms
 
-__all__ = ["Finding", "run_sanity_checks"]
+__all__ = ["Finding", "run_sanity_checks", "check_float_bands"]
 
 
 @dataclass(frozen=True)
@@ -599,6 +607,476 @@ def run_sanity_checks(model: Model, timeout: float = 10.0, lemmas=None, depth: i
         out += _divisions(model, _OneStep(model, lemmas, rewards=True) if _reward_divides(model) else one, end,
                           depth)
         out += _ranges_and_invariants(model, lemmas, end, depth)
+        out += _float_bands(model, min(end, time.monotonic() + FLOAT_BAND_SECONDS))
     if "rewards" in parts:
         out += _reward_ranges(model, lemmas, min(end, time.monotonic() + REWARD_BUDGET))
     return out
+
+
+# ---------------------------------------------------------------- float64 bands of guards
+#: float64 inputs sampled over a signal's range to find where a comparison's exact sides cross
+BAND_SAMPLES = 48
+#: floats tried on each side of a crossing (the band of a comparison is a few ulps wide)
+BAND_WALK = 40
+#: steps since a reset followed when a clock's float64 value is compared with a constant
+CLOCK_STEPS = 5_000
+#: [s] at most, for the searches of all guards (a search proves nothing: it may stop early)
+FLOAT_BAND_SECONDS = 1.5
+
+
+@dataclass(frozen=True)
+class _BandWitness:
+    """A float64 input at which a comparison is decided differently: ``where`` says it."""
+
+    where: str
+    exact: bool
+    float64: bool
+    point: tuple = ()   # ((name, "now" | "prev" | "state", value), ...): signals, prev(signal), state
+
+
+class _PointEval:
+    """A comparison evaluated at a point in both semantics (the reals read the float64
+    inputs exactly), without a step: it reads signals, variables and clocks only."""
+
+    def __init__(self, model: Model):
+        from movemo.semantics import Interpreter
+
+        self.exact, self.flt = Interpreter(model, exact=True), Interpreter(model, exact=False)
+
+    def values(self, expr: Expr, signals: dict, prev: dict, state: dict, exact_state: dict | None = None
+               ) -> tuple:
+        """(exact value, float64 value) of ``expr``; ``state`` holds variables and clocks
+        (their exact values may differ: ``exact_state``)."""
+        out = []
+        for it, st in ((self.exact, state if exact_state is None else exact_state), (self.flt, state)):
+            conv: Any = Fraction if it is self.exact else float
+            # what semantics.evaluate sets, kept across calls (one Interpreter per semantics)
+            it._signals_now = {k: conv(v) for k, v in signals.items()}
+            it._step_prev = {k: conv(v) for k, v in prev.items()}
+            it.variables = {k: (v if isinstance(v, bool) else conv(v)) for k, v in st.items()}
+            it.clocks = dict(it.variables)
+            try:
+                out.append(it.evaluate(expr))
+            except (ZeroDivisionError, ValueError, OverflowError):
+                out.append(None)
+        return tuple(out)
+
+
+def _comparisons(guard: Expr) -> list[Binary]:
+    """The numeric comparisons in a guard (conditions of its ``ite`` too)."""
+    from movemo.lang.expr import BOOL, COMPARE_OPS, iter_nodes
+
+    return [n for n in iter_nodes(guard) if isinstance(n, Binary) and n.op in COMPARE_OPS
+            and n.left.ty != BOOL and n.right.ty != BOOL]
+
+
+def _float_ranges(model: Model) -> tuple[dict, dict]:
+    """What guards read, as :class:`~movemo.verify.float_error.Bound` s: signals over the
+    float64 inputs of their ranges (error 0: both semantics read the same number),
+    variables over :func:`~movemo.verify.invariants.intervals` with the error their
+    updates can carry (a few rounds; None where it grows), clocks unbounded in error
+    (their float64 sum grows with every step: :func:`_clock_witness` follows it).
+    Also returns the intervals."""
+    from movemo.lang.expr import BOOL
+    from movemo.verify.float_error import Bound, error_bound
+    from movemo.verify.invariants import intervals
+
+    env = intervals(model)
+    ranges: dict = {}
+    for el in model.signal_elements:
+        lo, hi = min(el.lo, Fraction(float(el.lo))), max(el.hi, Fraction(float(el.hi)))
+        ranges[el.key] = Bound(lo, hi, Fraction(0))
+    for c in model.clocks:
+        lo, hi = env.get(c, (None, None))
+        ranges[c] = Bound(lo, hi, None)
+    updates: dict[str, list] = {}
+    for a in model.automata:
+        for e in a.edges:
+            for u in e.updates:
+                updates.setdefault(u.target, []).append(u.expr)
+    for v in model.variables:
+        if v.type == BOOL:
+            ranges[v.name] = Bound(Fraction(0), Fraction(1), Fraction(0))
+        else:
+            init = Fraction(v.init)
+            lo, hi = env.get(v.name, (None, None))
+            ranges[v.name] = Bound(lo, hi, abs(Fraction(float(init)) - init))
+    numeric = [v.name for v in model.variables if v.type != BOOL]
+    grown: list[str] = []
+    for _ in range(4):  # the error a variable's updates carry over, to a fixed point
+        grown = []
+        for name in numeric:
+            b = ranges[name]
+            errs = [error_bound(x, ranges).err for x in updates.get(name, ())]
+            err = None if b.err is None or None in errs else max([b.err, *[e for e in errs if e is not None]])
+            if err != b.err:
+                ranges[name] = Bound(b.lo, b.hi, err)
+                grown.append(name)
+        if not grown:
+            break
+    for name in grown:  # still growing (x = x + 0.1 adds a rounding every step): no bound
+        ranges[name] = Bound(ranges[name].lo, ranges[name].hi, None)
+    return ranges, env
+
+
+def _assigned_constants(model: Model) -> dict[str, tuple[Fraction, ...]]:
+    """Numeric variables whose every update assigns a number: the numbers they can hold
+    (``init`` and those; over the reals the number, in float64 its float64 value)."""
+    from movemo.lang.expr import BOOL
+
+    out: dict[str, set] = {v.name: {Fraction(v.init)} for v in model.variables if v.type != BOOL}
+    for a in model.automata:
+        for e in a.edges:
+            for u in e.updates:
+                if u.target in out:
+                    if isinstance(u.expr, Num):
+                        out[u.target].add(u.expr.value)
+                    else:
+                        del out[u.target]
+    return {k: tuple(sorted(v)) for k, v in out.items() if len(v) <= 8}
+
+
+def _float_key(x: float) -> int:
+    """float64 order as integers (adjacent floats are adjacent integers)."""
+    import struct
+
+    i = struct.unpack("<q", struct.pack("<d", x))[0]
+    return i if i >= 0 else -(i & 0x7FFFFFFFFFFFFFFF)
+
+
+def _from_key(i: int) -> float:
+    import struct
+
+    return struct.unpack("<d", struct.pack("<q", i if i >= 0 else (-i) | -0x8000000000000000))[0]
+
+
+class _OutOfTime(Exception):
+    """The band search's time is up (it proves nothing, so it may stop anywhere)."""
+
+
+class _BandSearch:
+    """Looks for a float64 input at which one comparison is decided differently by the
+    two semantics: along each input it reads (the others fixed at a few points), at the
+    floats next to every place where its exact sides cross or come within the band."""
+
+    def __init__(self, model: Model, ev: _PointEval, atom: Binary, band: Fraction, ranges: dict):
+        self.model, self.ev, self.atom, self.band = model, ev, atom, band
+        self.diff = Binary("-", atom.left, atom.right)
+        self.ranges = ranges
+        self.end = math.inf
+
+    def _at(self, point: dict) -> tuple:
+        """(signals, prev signals, float64 state, exact state) of a point; a variable held at
+        an assigned constant (a Fraction) is that constant over the reals and its float64
+        value in the monitor."""
+        sig = {k[0]: v for k, v in point.items() if k[1] == "now"}
+        prev = {k[0]: v for k, v in point.items() if k[1] == "prev"}
+        state = {k[0]: float(v) for k, v in point.items() if k[1] == "state"}
+        exact_state = {k[0]: Fraction(v) for k, v in point.items() if k[1] == "state"}
+        for el in self.model.signal_elements:  # what the comparison does not read: any value
+            sig.setdefault(el.key, prev.get(el.key, float(el.lo)))
+            prev.setdefault(el.key, sig[el.key])
+        return sig, prev, state, exact_state
+
+    def decisions(self, point: dict) -> tuple:
+        return self.ev.values(self.atom, *self._at(point))
+
+    def gap(self, point: dict):
+        """The exact ``left - right`` at ``point`` (None: undefined)."""
+        if time.monotonic() > self.end:
+            raise _OutOfTime
+        return self.ev.values(self.diff, *self._at(point))[0]
+
+    def run(self, dims: dict, values: dict, end: float) -> _BandWitness | None:
+        """``dims``: (name, kind) -> (lo, hi) floats, kind ``now``/``prev``/``state``, searched
+        along; ``values``: (name, "state") -> the few values a variable can hold (the
+        constants it is assigned), tried in every combination. Gives up (None) at ``end``."""
+        import itertools
+
+        self.end = end
+        fixed = [dict(zip(values, combo)) for combo in itertools.islice(itertools.product(*values.values()), 16)]
+        bases = [{d: lo for d, (lo, _) in dims.items()}, {d: (lo + hi) / 2 for d, (lo, hi) in dims.items()},
+                 {d: hi for d, (_, hi) in dims.items()}]
+        try:
+            for held in fixed:
+                if not dims:
+                    w = self._at_point(held)
+                    if w is not None:
+                        return w
+                for moving, (lo, hi) in dims.items():
+                    for base in bases[:1] if len(dims) == 1 else bases:
+                        w = self._along({**base, **held}, moving, lo, hi)
+                        if w is not None:
+                            return w
+        except _OutOfTime:
+            return None
+        return None
+
+    def _at_point(self, point: dict) -> _BandWitness | None:
+        e, f = self.decisions(point)
+        if e is not None and f is not None and bool(e) != bool(f):
+            # an assigned constant that float64 rounds is not one value in both: kind "assigned"
+            return _BandWitness(", ".join(_point_text(d, v) for d, v in point.items()), bool(e), bool(f),
+                                tuple((d[0], "assigned" if isinstance(v, Fraction) and Fraction(float(v)) != v
+                                       else d[1], float(v)) for d, v in point.items()))
+        return None
+
+    def _along(self, base: dict, moving, lo: float, hi: float) -> _BandWitness | None:
+        def gap(x: float):
+            return self.gap({**base, moving: x})
+
+        samples = sorted({lo, hi, *(lo + (hi - lo) * i / BAND_SAMPLES for i in range(1, BAND_SAMPLES)),
+                          *(float(v) for v in _numbers_in(self.atom) if lo <= v <= hi),
+                          *(-float(v) for v in _numbers_in(self.atom) if lo <= -v <= hi),
+                          *((0.0,) if lo <= 0 <= hi else ())})
+        gaps = [gap(x) for x in samples]
+        starts = []
+        for (x0, g0), (x1, g1) in zip(zip(samples, gaps), zip(samples[1:], gaps[1:])):
+            if g0 is None or g1 is None:
+                continue
+            if abs(g0) <= self.band:
+                starts.append(x0)
+            if (g0 < 0) != (g1 < 0):
+                starts.append(self._crossing(gap, x0, x1, g0 < 0))
+        if gaps and gaps[-1] is not None and abs(gaps[-1]) <= self.band:
+            starts.append(samples[-1])
+        for x in dict.fromkeys(starts):
+            w = self._walk(base, moving, x, lo, hi)
+            if w is not None:
+                return w
+        return None
+
+    @staticmethod
+    def _crossing(gap, x0: float, x1: float, neg0: bool) -> float:
+        """A float next to where the exact gap changes sign between ``x0`` and ``x1``."""
+        a, b = _float_key(x0), _float_key(x1)
+        while b - a > 1:
+            m = (a + b) // 2
+            g = gap(_from_key(m))
+            if g is None:
+                break
+            if (g < 0) == neg0:
+                a = m
+            else:
+                b = m
+        return _from_key(a)
+
+    def _walk(self, base: dict, moving, x: float, lo: float, hi: float) -> _BandWitness | None:
+        k0 = _float_key(x)
+        for step in (1, -1):
+            for i in range(BAND_WALK):
+                k = k0 + step * i
+                v = _from_key(k)
+                if not lo <= v <= hi:
+                    break
+                point = {**base, moving: v}
+                w = self._at_point(point)
+                if w is not None:
+                    return w
+                g = self.gap(point)
+                if i > 1 and (g is None or abs(g) > self.band):
+                    break
+        return None
+
+
+def _point_text(dim, v) -> str:
+    name, kind = dim
+    if isinstance(v, Fraction) and Fraction(float(v)) != v:  # an assigned constant float64 rounds
+        from decimal import Decimal
+
+        from movemo.lang.expr import to_text
+
+        return (f"{name} holding its assigned {to_text(Num(v))} (exact over the reals, "
+                f"{format(Decimal(float(v)), 'f')} in float64)")
+    return f"{'prev(' + name + ')' if kind == 'prev' else name} = {float(v)!r}"
+
+
+def _numbers_in(e: Expr) -> list[Fraction]:
+    from movemo.lang.expr import iter_nodes
+
+    return [n.value for n in iter_nodes(e) if isinstance(n, Num)]
+
+
+def _clock_witness(model: Model, ev: _PointEval, atom: Binary, clock: str, env: dict, end: float
+                   ) -> _BandWitness | None:
+    """A comparison of one clock with constants, followed step by step from every value the
+    clock starts from (0, and each constant it is reset to): the clock's float64 value is
+    a sum of float64 ``dt`` s, which drifts from the exact ``k * dt``."""
+    starts = {Fraction(0)}
+    for a in model.automata:
+        for e in a.edges:
+            for u in e.updates:
+                if u.target == clock:
+                    if not isinstance(u.expr, Num):
+                        return None  # reset to a computed value: not followed
+                    starts.add(u.expr.value)
+    dt = Fraction(model.dt)
+    bound = max([abs(v) for v in _numbers_in(atom)] + [Fraction(0)]) * 2 + 10 * dt
+    hi = env.get(clock, (None, None))[1]
+    for s in sorted(starts):
+        exact, flt = s, float(s)
+        for k in range(1, CLOCK_STEPS + 1):
+            if time.monotonic() > end:
+                return None
+            exact, flt = exact + dt, flt + float(dt)
+            if (hi is not None and exact > hi) or exact - s > bound:
+                break
+            e, f = ev.values(atom, {}, {}, {clock: flt}, {clock: exact})
+            if e is not None and f is not None and bool(e) != bool(f):
+                return _BandWitness(f"{clock} = {flt!r} in float64 and {float(exact):g} over the reals "
+                                    f"({k} step(s) after it was {float(s):g})", bool(e), bool(f),
+                                    ((clock, "clock", flt),))
+    return None
+
+
+def _margin(atom: Binary, band: Fraction, ranges: dict) -> tuple[Fraction, str] | None:
+    """How far to move the comparison's right side so that float64 holds it only where the
+    reals hold the original (``a >= b`` becomes ``a >= b + m``: float64 true means the
+    exact ``a - b - m >= -band'``, so ``a - b >= m - band' >= 0``, with ``band'`` the new
+    comparison's band), and the new text."""
+    from movemo.lang.expr import to_text
+    from movemo.verify.float_error import comparison_band
+
+    if atom.op in ("==", "!="):
+        return None
+    up = atom.op in (">", ">=")
+    m = _round_up(band)
+    for _ in range(12):
+        # as the checker builds it: a constant side is folded exactly
+        right = (Num(atom.right.value + (m if up else -m)) if isinstance(atom.right, Num)
+                 else Binary("+" if up else "-", atom.right, Num(m)))
+        w = comparison_band(Binary(atom.op, atom.left, right, ty=atom.ty), ranges)
+        if w is not None and w <= m:
+            return m, f"{to_text(atom.left, 6)} {atom.op} {to_text(atom.right, 6)} {'+' if up else '-'} {float(m):.2g}"
+        m = _round_up(2 * m if w is None else max(2 * m, w))
+    return None
+
+
+def _round_up(x: Fraction) -> Fraction:
+    """``x`` rounded up to two significant decimal digits (a margin a person can write)."""
+    if x <= 0:
+        return Fraction(0)
+    e = math.floor(math.log10(float(x))) - 1
+    scale = Fraction(10) ** e
+    return math.ceil(x / scale) * scale
+
+
+def _exact_constant(atom: Binary, ranges: dict) -> str | None:
+    """Where the band is only a constant's float64 rounding: the constant's float64 value
+    written out exactly (then both semantics read the same number; at most 60 characters,
+    the literal limit)."""
+    from decimal import Decimal
+
+    from movemo.verify.float_error import error_bound
+
+    for const, other in ((atom.right, atom.left), (atom.left, atom.right)):
+        if isinstance(const, Num) and error_bound(other, ranges).err == 0:
+            f = float(const.value)
+            text = format(Decimal(f), "f")
+            if Fraction(f) != const.value and len(text) <= 60:
+                return text
+    return None
+
+
+def check_float_bands(model: Model, timeout: float = FLOAT_BAND_SECONDS) -> list[Finding]:
+    """The ``float-band`` findings alone (:func:`run_sanity_checks` runs them with the
+    structure checks): guards float64 decides differently from the reals."""
+    return _float_bands(model, time.monotonic() + timeout)
+
+
+def _float_bands(model: Model, end: float) -> list[Finding]:
+    """Guards whose comparisons float64 can decide differently from the reals at reachable
+    values: the comparison's band (:func:`~movemo.verify.float_error.comparison_band`:
+    the rounding error of its two sides) contains values within the ranges and derived
+    intervals, and a float64 input is found at which the two semantics really decide it
+    differently (or, where the comparison reads state whose exact value is not the float64
+    one, none can be searched for: then it is a "may"). A warning: the model is what the
+    designer wrote; the finding says where the reals' proof and the monitor part."""
+    from movemo.lang.expr import reads, to_text
+    from movemo.verify.float_error import comparison_band, error_bound
+
+    ranges, env = _float_ranges(model)
+    assigned = _assigned_constants(model)
+    by_atom: dict[Binary, list] = {}
+    for a in model.automata:
+        for e in a.edges:
+            for atom in _comparisons(e.guard):
+                by_atom.setdefault(atom, []).append(e)
+    ev = _PointEval(model)
+    out = []
+    for atom, edges in by_atom.items():
+        if time.monotonic() > end:
+            break
+        r = reads(atom)
+        band = comparison_band(atom, ranges)
+        witness, searched = None, True
+        if band is None:
+            if len(r.clocks) == 1 and not (r.signals or r.prev_signals or r.variables):
+                witness = _clock_witness(model, ev, atom, next(iter(r.clocks)), env, end)
+            if witness is None:
+                continue  # no bound on the error, and no run found: nothing to say
+            band_text = "unbounded (a clock's float64 sum drifts further from k * dt with every step)"
+        else:
+            if band == 0:
+                continue
+            d = error_bound(Binary("-", atom.left, atom.right), ranges)
+            if not ((d.lo is None or d.lo <= band) and (d.hi is None or d.hi >= -band)):
+                continue  # the sides never come that close
+            dims: dict = {}
+            for key in sorted(r.signals):
+                dims[(key, "now")] = (float(ranges[key].lo), float(ranges[key].hi))
+            for key in sorted(r.prev_signals):
+                dims[(key, "prev")] = (float(ranges[key].lo), float(ranges[key].hi))
+            held: dict = {}
+            for name in sorted(r.variables | r.clocks):
+                b = ranges[name]
+                if name in assigned:
+                    held[(name, "state")] = assigned[name]
+                elif b.err != 0 or b.lo is None or b.hi is None:
+                    searched = False
+                else:
+                    dims[(name, "state")] = (float(b.lo), float(b.hi))
+            if searched:
+                witness = _BandSearch(model, ev, atom, band, ranges).run(dims, held, end)
+                if witness is None:
+                    continue  # every float64 input tried decides it alike
+            gap = to_text(Binary("-", atom.left, atom.right))
+            band_text = f"±{float(band):.2g} around the boundary (the two agree wherever |{gap}| > {float(band):.2g})"
+        out.append(_band_finding(model, atom, edges, band, band_text, witness, ranges))
+    return out
+
+
+def _band_finding(model, atom: Binary, edges: list, band, band_text: str, witness, ranges) -> Finding:
+    from movemo.lang.expr import to_text
+
+    text = to_text(atom)
+    e0 = edges[0]
+    where = (f"`{e0.guard_text}` " if e0.guard_text != text else "") + "of " + e0.label + (
+        f" and {len(edges) - 1} more edge(s)" if len(edges) > 1 else "")
+    if witness is not None:
+        what = (f"float64 decides `{text}` (in the guard {where}) differently from the reals: at {witness.where} "
+                f"the reals say {str(witness.exact).lower()}, float64 {str(witness.float64).lower()}")
+    else:
+        what = (f"float64 may decide `{text}` (in the guard {where}) differently from the reals: it reads "
+                "state whose float64 value carries rounding, so no input was searched")
+    fixes = []
+    exact = _exact_constant(atom, ranges) if band is not None else None
+    if exact is not None:
+        fixes.append(f"write the constant as its float64 value, {exact} (then both semantics read the "
+                     "same number)")
+    if band is None:
+        fixes.append("use a dt that float64 adds exactly (a power of two such as 0.25 or 0.125), or compare "
+                     "the clock with a constant half a step away from a multiple of dt")
+    margin = _margin(atom, band, ranges) if band is not None else None
+    msg = f"{_at(e0.pos, model)}: {what}; its float64 band is {band_text}"
+    if fixes:
+        msg += "; to make the difference vanish, " + " or ".join(fixes)
+    if margin is not None:
+        msg += (f"; to keep float64 on the reals' side, move the boundary by {float(margin[0]):.2g} "
+                f"(`{margin[1]}`: float64 then holds it only where the reals hold `{text}`)")
+    data = (("band", None if band is None else float(band)), ("edges", [e.label for e in edges]),
+            ("comparison", text), ("witness", None if witness is None else witness.where),
+            ("witness_point", None if witness is None else [list(p) for p in witness.point]),
+            ("margin", None if margin is None else float(margin[0])),
+            ("exact_constant", exact))
+    return Finding("warning", "float-band", msg, _at(e0.pos, model), data)

@@ -30,8 +30,10 @@ import z3
 
 from movemo.lang.expr import BOOL, COMPARE_OPS, Binary, Expr, iter_nodes, reads
 from movemo.lang.model import Model
+from movemo.limits import MAX_TRACE_STEPS
 
-__all__ = ["Pools", "input_pools", "falsify", "extreme", "exact_end_value", "model_error_run"]
+__all__ = ["Pools", "input_pools", "falsify", "LONG_DEPTH", "LONG_SHARE", "extreme", "exact_end_value",
+           "model_error_run"]
 
 ATOM_TIMEOUT = 0.2  # [s] per Z3 question while the pools are built
 
@@ -208,11 +210,57 @@ def _runs(model: Model, pools: Pools, max_depth: int, t_end: float, rng: random.
                 break
 
 
+#: of :func:`falsify`'s time, the share given to long periodic runs (:func:`_long_runs`)
+LONG_SHARE = 0.35
+#: the longest periodic run [steps]: the longest trace ``movemo replay`` takes (the time
+#: share usually ends a run first)
+LONG_DEPTH = MAX_TRACE_STEPS
+SLICE = 0.1  # [s] one turn of the short and the long runs in :func:`falsify`
+
+
+def _long_runs(model: Model, pools: Pools, t_end: float, rng: random.Random):
+    """Runs that repeat a short cycle of inputs (one to three vectors from the pools) for
+    as long as time allows, up to :data:`LONG_DEPTH` steps: a counter or clock that
+    must reach a constant (``c == 100`` at ``dt = 1/3``: 300 steps) is reached only by
+    repeating the input that moves it, far beyond any BMC depth. Yields like
+    :func:`_runs`. A run stops early where it comes back to a state it was in at the
+    same point of its cycle (locations, variables, clocks and previous signals: the
+    rest of the run repeats what it did) or where the environment refuses an input;
+    after each run it yields ``(None, None)`` (a point where :func:`falsify` may switch
+    to the short runs even when every run ends at once)."""
+    from movemo.verify import witness
+
+    it = witness.exact_interpreter(model)
+    while time.monotonic() < t_end:
+        it.reset()
+        cycle = [_draw(rng, model, pools, None) for _ in range(rng.choice((1, 1, 2, 3)))]
+        seen: set = set()
+        inputs: list[dict] = []
+        for n in range(LONG_DEPTH):
+            sv = cycle[n % len(cycle)]
+            r, _why = witness.step_or_error(it, sv)
+            if r is None or witness.env_violations(r):
+                break
+            inputs.append(sv)
+            yield inputs, it
+            s = it.state()
+            key = (n % len(cycle), s.locations, s.variables, s.clocks, s.prev_signals)
+            if key in seen or time.monotonic() >= t_end:
+                break
+            seen.add(key)
+        yield None, None
+
+
 def falsify(model: Model, body: Expr, kind: str, max_depth: int, seconds: float, seed: int = 0,
             pools: Pools | None = None) -> list[dict] | None:
     """Inputs of a run whose last step meets the goal (``A[]``: ``body`` false; ``E<>``:
     true), found within ``seconds``, or None. The inputs are flat and exact, and their
     run meets the goal in the exact semantics.
+
+    Random runs of up to ``max_depth`` steps get most of the time, long periodic runs
+    (:func:`_long_runs`) :data:`LONG_SHARE` of it: a target thousands of steps
+    deep is a real counterexample like any other (replayed), but only a run that
+    keeps one input pattern gets there.
 
     The runs are made in the exact semantics, not in float64 (faster, but it decides
     boundaries differently, the very places the inputs aim at: a clock summing
@@ -223,13 +271,23 @@ def falsify(model: Model, body: Expr, kind: str, max_depth: int, seconds: float,
     t_end = time.monotonic() + seconds
     if pools is None:
         pools = input_pools(model, body, time.monotonic() + seconds * 0.3)
-    for inputs, it in _runs(model, pools, max_depth, t_end, random.Random(seed)):
-        try:
-            met = witness.goal_met(model, body, kind, [], it)
-        except witness.UNDEFINED:
-            continue
-        if met:
-            return inputs
+    rng = random.Random(seed)
+    # the two kinds of runs take turns in slices of SLICE seconds (a shallow or a deep
+    # answer is found in about the same time as by either alone)
+    both = ((_runs(model, pools, max_depth, t_end, rng), 1 - LONG_SHARE),
+            (_long_runs(model, pools, t_end, rng), LONG_SHARE))
+    while time.monotonic() < t_end:
+        for runs, share in both:
+            stop = min(t_end, time.monotonic() + SLICE * share)
+            for inputs, it in runs:
+                try:
+                    met = it is not None and witness.goal_met(model, body, kind, [], it)
+                except witness.UNDEFINED:
+                    met = False
+                if met:
+                    return inputs
+                if time.monotonic() >= stop:
+                    break
     return None
 
 

@@ -25,5 +25,8 @@ def test_fuzz_benchmark_smoke(tmp_path):
     doc = json.loads(out.read_text())
     assert [k for k in KEYS if k not in doc] == []
     assert doc["models"] == 3 and doc["machine"]["nproc"] >= 1
+    # the load while it ran (a shared machine makes the wall-clock limits tighter)
+    load = doc["machine"]["load_1min"]
+    assert load["n"] >= 1 and load["min"] <= load["median"] <= load["max"]
     assert set(doc["seconds_per_model"]) >= {"median", "p90", "max"}
     assert sum(doc["verdicts"].values()) == doc["queries"]

@@ -236,3 +236,18 @@ def test_error_trace_check_accepts_float64_only_errors():
     assert oracles.check_error_trace(m, trace(1e-200)) == []
     assert oracles.check_error_trace(m, trace(0)) == []
     assert "does not raise" in oracles.check_error_trace(m, trace(0.5))[0]
+
+
+def test_search_exp_of_an_argument_beyond_float64_is_a_model_error_not_a_crash():
+    # fuzz run seed 2000291: exp(1 / s0) with s0 a tiny rational; the message's float()
+    # of the argument overflowed (OverflowError: a crash of the oracle)
+    for x in (Fraction(10) ** 400, Fraction(10 ** 500, 7), Fraction(800)):
+        try:
+            oracles._SearchExactOps.fn("exp", x)
+        except ValueError as e:
+            assert "exp overflows float64" in str(e)
+        else:
+            raise AssertionError(f"exp({x}) did not raise")
+    assert oracles._short_float(Fraction(10) ** 400) == "> 1.8e308"
+    assert oracles._short_float(Fraction(-(10 ** 400))) == "< -1.8e308"
+    assert oracles._short_float(Fraction(3, 2)) == "1.5"

@@ -56,3 +56,14 @@ def test_benchmark_smoke(torcs_model):
     for name in ("compiled", "python_ifelse", "interpreter"):
         assert res[name]["us_per_call_n1"] > 0
         assert np.isfinite(res[name]["ns_per_env_step_n64"]) and res[name]["ns_per_env_step_n64"] > 0
+
+
+def test_benchmark_ratio_and_floor_smoke(torcs_model):
+    bench = _bench()
+    r = bench.n1_ratio(torcs_model, quick=True)
+    assert set(r["median_ratio_to_python_ifelse"]) == {"compiled", "compiled_no_stats"}
+    assert all(v > 0 for v in r["median_ratio_to_python_ifelse"].values())
+    f = bench.large_n_floor(torcs_model, 64, quick=True)
+    if "reason" not in f:
+        assert set(f["ns_per_env_step"]) == {"read_signals_numpy_sum", "compiled_c", "compiled_c_no_stats"}
+        assert all(v > 0 for v in f["ns_per_env_step"].values())

@@ -93,3 +93,92 @@ def test_only_torcs_phases_replaces_its_keys_and_keeps_the_rest(tmp_path, monkey
     assert doc["torcs_seconds"] == 9.0 and doc["scaling"] == [1]  # the other parts stay
     assert doc["verify_seconds"] == 3.0 and doc["verify_over_check"] == 3.0
     assert doc["torcs_phases"]["command"].endswith("--only torcs-phases --out " + str(out))
+
+
+def test_only_scaling_replaces_its_keys_and_keeps_the_rest(tmp_path, monkeypatch):
+    spec = importlib.util.spec_from_file_location("bench_verify_scaling", BENCH)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, "bench_verify_scaling", mod)
+    spec.loader.exec_module(mod)
+    row = {"automata": 6, "combined_seconds": 0.1, "combined_verdict": "proved", "wall_seconds": 1.0}
+    monkeypatch.setattr(mod, "bench_scaling", lambda cfg: [dict(row)])
+    monkeypatch.setattr(mod, "compose_verdicts", lambda cfg: {"differ": [], "composed": 3})
+    out = tmp_path / "verify.json"
+    out.write_text(json.dumps({"torcs_seconds": 9.0, "torcs_phases": {"x": 1}, "scaling": [1]}))
+    assert mod.main(["--only", "scaling", "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["torcs_seconds"] == 9.0 and doc["torcs_phases"] == {"x": 1}  # the other parts stay
+    assert doc["scaling"] == [row] and doc["compose_verdicts"]["composed"] == 3
+    assert doc["scaling_run"]["command"].endswith("--only scaling --out " + str(out))
+    assert doc["scaling_run"]["machine"]["cpu_count"] >= 1
+
+
+# -- the lemma cache (movemo/verify/lemma_cache.py) ------------------------------------------
+def _torcs_props(m):
+    return loads_properties("A[] TrackPos.CenterRoad imply TrackPos.reward > 0.2\nE<> Speed.Curve\n"
+                            "A[] reward >= -8 && reward <= 2\n", m)
+
+
+def test_a_cached_lemma_set_gives_the_same_answers(tmp_path, monkeypatch):
+    from movemo.verify import lemma_cache
+    from movemo.verify.runner import derive_lemmas
+
+    m = load_model(ROOT / "models" / "torcs.yaml")
+    monkeypatch.setenv("MOVEMO_LEMMA_CACHE", "0")
+    cold = derive_lemmas(m)
+    monkeypatch.setenv("MOVEMO_LEMMA_CACHE", str(tmp_path))
+    first = derive_lemmas(m)      # computes and stores
+    assert list(tmp_path.glob("*.json"))
+    assert lemma_cache.load(m, first.candidates) == first.keep == cold.keep
+    second = derive_lemmas(m)     # read back, proved again
+    assert second.keep == cold.keep
+    opts = VerifyOptions(jobs=1)
+    a = verify_properties(m, _torcs_props(m), opts)
+    b = verify_properties(m, _torcs_props(m), opts)
+    assert [(r.verdict, r.engine) for r in a] == [(r.verdict, r.engine) for r in b]
+
+
+def test_a_wrong_or_corrupt_entry_is_not_used(tmp_path, monkeypatch):
+    from movemo.verify import lemma_cache
+    from movemo.verify.runner import derive_lemmas
+
+    m = load_model(ROOT / "models" / "torcs.yaml")
+    monkeypatch.setenv("MOVEMO_LEMMA_CACHE", str(tmp_path))
+    good = derive_lemmas(m)
+    cands = good.candidates
+    dropped = [i for i in range(len(cands)) if i not in set(good.keep)]
+    assert dropped
+    # a planted entry with a candidate Houdini dropped: not inductive, so Houdini runs again
+    bad = tuple(sorted((*good.keep, dropped[0])))
+    assert not lemma_cache.inductive(m, cands, bad, timeout=10)
+    assert lemma_cache.inductive(m, cands, good.keep, timeout=10)
+    lemma_cache.store(m, cands, bad)
+    assert derive_lemmas(m).keep == good.keep
+    path = lemma_cache.cache_file(m, [c.text for c in cands])
+    assert path is not None
+    path.write_text("{not json")
+    assert lemma_cache.load(m, cands) is None
+    assert derive_lemmas(m).keep == good.keep
+    path.write_text(json.dumps({"kept": ["no such candidate"]}))
+    assert lemma_cache.load(m, cands) is None
+    monkeypatch.setenv("MOVEMO_LEMMA_CACHE", "0")
+    assert lemma_cache.cache_file(m, [c.text for c in cands]) is None
+
+
+def test_the_lemma_cache_keeps_its_newest_entries(tmp_path, monkeypatch):
+    from movemo.verify import lemma_cache
+
+    monkeypatch.setenv("MOVEMO_LEMMA_CACHE", str(tmp_path))
+    monkeypatch.setattr(lemma_cache, "MAX_ENTRIES", 3)
+    m = load_model(ROOT / "models" / "fig1.yaml")
+
+    class C:  # a candidate's text is all the cache reads of it
+        def __init__(self, text):
+            self.text = text
+
+    for i in range(5):
+        lemma_cache.store(m, [C(f"c{i}")], (0,))
+        time.sleep(0.01)
+    assert len(list(tmp_path.glob("*.json"))) == 3
+    assert lemma_cache.load(m, [C("c4")]) == (0,) and lemma_cache.load(m, [C("c0")]) is None

@@ -119,3 +119,21 @@ def test_report_pools_algorithms_as_tasks(bench, filled_cache, tmp_path):
     assert "## Pooled over algorithms" in md
     row = next(ln for ln in md.splitlines() if ln.startswith("| opponents=0 |"))
     assert "0/4 vs 0/4" in row and row.count("P(URM better)") == 4
+
+
+def test_part_trains_only_its_pairs_and_reports_everything_cached(bench, filled_cache, tmp_path, monkeypatch):
+    cache, _ = filled_cache
+    real, trained = bench.run_sweep, []
+
+    def fake_run_sweep(configs, cache_dir, address, num_cpus, log=print, report_only=False, nice=0):
+        if not report_only:
+            trained.extend(configs)
+            return [], {"cached": 0, "ran": len(configs), "missing": 0}
+        return real(configs, cache_dir, address, num_cpus, log=log, report_only=True)
+
+    monkeypatch.setattr(bench, "run_sweep", fake_run_sweep)
+    report = bench.main(["--quick", "--cache-dir", str(cache), "--out-dir", str(tmp_path), *TINY,
+                         "--seeds", "3", "--part", "2/2"])
+    assert sorted((c.reward, c.seed) for c in trained) == [("brf", 2), ("urm", 2)]  # seed 2, both arms
+    assert report["sweep"]["cached"] == 4 and report["sweep"]["missing"] == 2
+    assert report["sweep"]["part"] == "2/2"

@@ -47,6 +47,9 @@ CASES = [
     ('<label kind="guard" x="40" y="-43">t == 1</label>',
      '<label kind="guard" x="40" y="-43">t == 1</label><label kind="probability">3</label>',
      'kind="probability"', "probability"),
+    ('<label kind="guard" x="40" y="-43">t == 1</label>',
+     '<label kind="guard" x="40" y="-43">t == 1</label><label kind="exponentialrate"></label>',
+     'kind="exponentialrate"', "exponentialrate"),  # an empty rate label marks stochastic semantics too
     ("<init ref=\"id2\"/>", "<init ref=\"id2\"/><branchpoint id=\"b0\" x=\"0\" y=\"0\"/>", "<branchpoint",
      "branchpoints"),
     ("    return r;\n}", "    x = 2;\n    return r;\n}", "x = 2", "signal"),

@@ -116,6 +116,20 @@ def test_sequential_assignments_in_a_label():
     assert (v["p"], v["q"], v["d"]) == (5, 8, 24)   # p = 1 + 3, q = 4 * 2, p = 5, d = 0 + 3 * 8
 
 
+@pytest.mark.parametrize("label,want", [("n++", 1), ("++n", 1), ("n--", -1), ("--n", -1), ("n++, n++", 2),
+                                        ("n += 1, n--", 0), ("d++", None)])
+def test_increments_are_updates_by_one(label, want):
+    # n++ / --n are n += 1 / n -= 1 (the same update, before and after the C-like parse)
+    xml = network("int n = 0; double d = 0.5;", label)
+    v = run(xml, 0, 0, steps=2)
+    assert v["n"] == 2 * (want or 0) and v["d"] == (2.5 if want is None else 0.5)
+
+
+def test_increment_of_a_boolean_is_an_error():
+    with pytest.raises(ModelError, match=r"f.xml:\d+:\d+: the left operand of \+ must be a number"):
+        imports_uppaal(network("bool f = false;", "f++"), "f.xml")
+
+
 def test_int_variable_from_a_signal_is_an_error():
     # movemo's signals are reals over their whole range: p would not stay an integer
     with pytest.raises(ModelError, match=r"f.xml:\d+:\d+: int variable p cannot be assigned a real expression"):

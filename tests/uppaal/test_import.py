@@ -58,7 +58,7 @@ def test_fig1_trace_with_function_and_clock(fig1):
 def test_fig1_queries(fig1):
     props = loads_properties(fig1.properties, fig1.model)
     assert [p.kind for p in props] == ["A[]", "A[]"]
-    assert props[0].text == "A[] ((Reward.reward == 1) || (Reward.reward == (-1)))"  # reward is Reward's reward
+    assert props[0].text == "A[] Reward.reward == 1 || Reward.reward == (-1)"  # reward is Reward's reward
     assert props[1].description == "Above 20 the reward is negative."
 
 
@@ -99,7 +99,7 @@ def test_driving_assumption_checked(driving):
 
 def test_driving_queries_env_location_is_dropped(driving):
     props = loads_properties(driving.properties, driving.model)
-    assert props[0].text == "A[] ((reward >= (-1.5)) && (reward <= 1.5))"  # Env.Idle imply ... -> the body
+    assert props[0].text == "A[] reward >= (-1.5) && reward <= 1.5"  # Env.Idle imply ... -> the body
     assert props[1].text == "E<> Speed.Stuck"
 
 

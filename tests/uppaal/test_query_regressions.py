@@ -19,7 +19,7 @@ def test_a_literally_false_condition_round_trips(query):
     res = export_model(m, props, {"*": Fraction(1, 4)})
     back = imports_uppaal(res.xml, "r.xml")
     back_props = loads_properties(back.properties, back.model)
-    assert [(p.kind, p.text) for p in back_props] == [(props[0].kind, props[0].text)]
+    assert [(p.kind, p.body, p.target) for p in back_props] == [(props[0].kind, props[0].body, props[0].target)]
 
 
 def test_a_condition_on_an_in_between_state_is_still_refused():
