@@ -34,6 +34,9 @@ from movemo.trace import Step as StepResult  # the one step record (SPEC 3), sha
 __all__ = ["Interpreter", "StepResult", "State", "FloatOps", "ExactOps", "evaluate"]
 
 
+_DESUGARED_MAX = 4096  # entries of Interpreter._desugared
+
+
 class FloatOps:
     """float64 meaning of the operations, shared with the compiled monitor.
 
@@ -235,6 +238,10 @@ class Interpreter(StepWalker):
         self.ops = ExactOps if exact else FloatOps
         self.program = model.program
         self._eval = _Eval(self.ops, self)
+        # evaluate()'s desugared trees by the id of the tree asked for (the tree is kept
+        # in the entry, so its id cannot be reused): a body evaluated at every step is
+        # desugared once
+        self._desugared: dict[int, tuple[ex.Expr, ex.Expr]] = {}
         self._location_index = {sw.automaton: {name: i for i, name in enumerate(sw.locations)}
                                 for sw in self.program.automata}
         self._fired: dict[str, int | None] = {}
@@ -339,8 +346,13 @@ class Interpreter(StepWalker):
 
     def evaluate(self, expr: ex.Expr) -> Any:
         """Value of ``expr`` on the current post-step state (e.g. a property body; a
-        hand-built tree is desugared first)."""
-        return self._eval.walk(ex.desugar(expr))
+        hand-built tree is desugared first, once per tree)."""
+        hit = self._desugared.get(id(expr))
+        if hit is None or hit[0] is not expr:
+            if len(self._desugared) >= _DESUGARED_MAX:  # trees built afresh per call
+                self._desugared.clear()
+            hit = self._desugared[id(expr)] = (expr, ex.desugar(expr))
+        return self._eval.walk(hit[1])
 
     def _check_environment(self, now: dict[str, Any]) -> list[str]:
         out = []

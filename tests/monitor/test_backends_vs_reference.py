@@ -35,19 +35,17 @@ from hypothesis import strategies as st
 import movemo.monitor.vector as vector
 from movemo.errors import MovemoError
 from movemo.fuzz.generator import CI_CONFIG, model_specs
-from movemo.fuzz.oracles import input_plan
 from movemo.lang.build import ModelBuilder
-from movemo.lang.expr import Binary, Call, iter_nodes
 from movemo.lang.loader import loads_model
 from movemo.monitor import NonFiniteReward, compile_model
 from movemo.monitor.ccode import find_compiler
 from movemo.semantics import Interpreter, StepResult
+from tests.monitor.rows import STEPS, assumptions_may_fail, signal_rows
 
 HAS_CC = find_compiler() is not None
 #: "vector-masks": the numpy path with the lookup-table transitions switched off
 PATHS = ("scalar", "vector", "vector-masks") + (("c",) if HAS_CC else ())
 MODEL_ERRORS = (ZeroDivisionError, ValueError)
-STEPS = 24
 
 # No shrinking: a generated model shrinks for minutes; the failing model's YAML is
 # printed instead (`note`), for movemo.fuzz.harness.shrink or a hand edit.
@@ -70,24 +68,6 @@ def cases(draw):
     return model, signal_rows(model, n_envs, rng), resets
 
 
-def signal_rows(model, n_envs: int, rng: random.Random) -> np.ndarray:
-    """In-range rows: about half boundary values, model constants and signed zeros, half
-    uniform draws."""
-    plan = input_plan(model, exact=False)
-    els = model.signal_elements
-    rows = np.empty((STEPS, n_envs, len(els)))
-    for j, e in enumerate(els):
-        lo, hi = float(e.lo), float(e.hi)
-        # signed zeros must match too (min/max ties, the sign of a product)
-        zeros = [0.0, -0.0] if e.lo <= 0 <= e.hi else plan[e.key]
-        for k in range(STEPS):
-            for i in range(n_envs):
-                r = rng.random()
-                rows[k, i, j] = rng.choice(zeros) if r < 0.1 else rng.choice(plan[e.key]) if r < 0.55 else \
-                    min(max(rng.uniform(lo, hi), lo), hi)
-    return rows
-
-
 def bits(x) -> int:
     return int(np.float64(x).view(np.int64))
 
@@ -95,13 +75,6 @@ def bits(x) -> int:
 def same_float(a, b) -> bool:
     """Equal bit patterns (``-0.0 != 0.0``); any two NaNs count as equal."""
     return bits(a) == bits(b) or (math.isnan(a) and math.isnan(b))
-
-
-def assumptions_may_fail(model) -> bool:
-    """An ``assume`` that divides or takes a root: the reference raises in its environment
-    check, before the step, which no monitor path mirrors (the C check substitutes 0)."""
-    return any((isinstance(n, Binary) and n.op == "/") or (isinstance(n, Call) and n.fn == "sqrt")
-               for a in model.assumptions for n in iter_nodes(a))
 
 
 # ----------------------------------------------------------------- comparison

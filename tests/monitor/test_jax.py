@@ -40,8 +40,6 @@ from hypothesis import strategies as st  # noqa: E402
 import movemo  # noqa: E402
 from movemo.errors import MovemoError  # noqa: E402
 from movemo.fuzz.generator import CI_CONFIG, model_specs  # noqa: E402
-from movemo.fuzz.oracles import input_plan  # noqa: E402
-from movemo.lang.expr import Binary, Call, iter_nodes  # noqa: E402
 from movemo.lang.loader import loads_model  # noqa: E402
 from movemo.monitor import NonFiniteReward, SignalViolation, compile_model  # noqa: E402
 from movemo.monitor.jaxgen import (  # noqa: E402
@@ -56,9 +54,9 @@ from movemo.monitor.jaxgen import (  # noqa: E402
     JaxMonitor,
 )
 from movemo.semantics import FloatOps, Interpreter  # noqa: E402
+from tests.monitor.rows import STEPS, assumptions_may_fail, signal_rows  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
-STEPS = 24
 TINY = 2.2250738585072014e-308  # the smallest normal float64
 
 SETTINGS = settings(max_examples=10, deadline=None, derandomize=True, database=None,
@@ -238,28 +236,6 @@ def compare(model, rows: np.ndarray, resets: set, policy: str = "warn") -> tuple
 
 
 # ----------------------------------------------------------------- generated models
-def assumptions_may_fail(model) -> bool:
-    """An ``assume`` that divides or takes a root: the reference raises before the step."""
-    return any((isinstance(n, Binary) and n.op == "/") or (isinstance(n, Call) and n.fn == "sqrt")
-               for a in model.assumptions for n in iter_nodes(a))
-
-
-def signal_rows(model, n_envs: int, rng: random.Random) -> np.ndarray:
-    """In-range rows: boundary values, model constants, signed zeros and uniform draws."""
-    plan = input_plan(model, exact=False)
-    els = model.signal_elements
-    rows = np.empty((STEPS, n_envs, len(els)))
-    for j, e in enumerate(els):
-        lo, hi = float(e.lo), float(e.hi)
-        zeros = [0.0, -0.0] if e.lo <= 0 <= e.hi else plan[e.key]
-        for k in range(STEPS):
-            for i in range(n_envs):
-                r = rng.random()
-                rows[k, i, j] = rng.choice(zeros) if r < 0.1 else rng.choice(plan[e.key]) if r < 0.55 else \
-                    min(max(rng.uniform(lo, hi), lo), hi)
-    return rows
-
-
 @st.composite
 def cases(draw):
     spec = draw(model_specs(CI_CONFIG))

@@ -22,30 +22,9 @@ from movemo.replay import replay_to_dir, replay_trace
 from movemo.replay.float_diff import VALUE_RTOL, float_diff, sign
 from movemo.replay.traces import as_trace_doc
 from movemo.semantics import Interpreter
+from tests.lane import BELOW, QUERY, lane
 
 from .helpers import FIG1, FIXTURES
-
-#: the model of issue 12: proved `A[] Lane.Inside imply Lane.reward > 0` over the reals
-LANE = """movemo: 1
-name: lane
-constants: {inv: 1 / 0.45}
-signals: {tp: [-1, 1]}
-automata:
-  Lane:
-    initial: Inside
-    locations:
-      Inside: {reward: 1 - abs(tp) * inv}
-      Edge: {reward: -1}
-    edges:
-      - {from: Inside, to: Edge, when: "GUARD_OUT"}
-      - {from: Edge, to: Inside, when: "GUARD_IN"}
-"""
-BELOW = 0.44999999999999996  # the float64 just below 0.45
-QUERY = "A[] Lane.Inside imply Lane.reward > 0"
-
-
-def lane(out: str = "abs(tp) >= 0.45", back: str = "abs(tp) < 0.45"):
-    return loads_model(LANE.replace("GUARD_OUT", out).replace("GUARD_IN", back), "lane.yaml")
 
 
 def trace(model, values, query: str = QUERY):

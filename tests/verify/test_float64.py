@@ -29,24 +29,9 @@ from movemo.verify.engines import Lemmas, _Search
 from movemo.verify.float64 import confirm, replay_float, step_ulps
 from movemo.verify.float_error import LIBM_ULPS
 from movemo.verify.results import Verdict
+from tests.lane import lane_text
 
-LANE = """
-movemo: 1
-name: lane
-dt: 0.1
-constants: {inv: 1 / 0.45}
-signals: {tp: [-1, 1]}
-automata:
-  Lane:
-    initial: Inside
-    locations:
-      Inside: {reward: 1 - abs(tp) * inv}
-      Edge: {reward: -1}
-    edges:
-      - {from: Inside, to: Edge, when: "abs(tp) >= 0.45"}
-      - {from: Edge, to: Inside, when: "abs(tp) < 0.45"}
-reward: sum
-"""
+LANE = lane_text()
 
 # 1 + x is 1.0 in float64 for every float64 x in [0, 1e-30]; over the reals only at 0
 ABSORB = """

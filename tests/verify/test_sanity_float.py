@@ -19,28 +19,10 @@ from movemo.lang.expr import to_text
 from movemo.lang.loader import load_model, loads_model
 from movemo.semantics import StepResult, evaluate
 from movemo.verify.sanity import _comparisons, check_float_bands, run_sanity_checks
+from tests.lane import BELOW, lane
 
 ROOT = Path(__file__).resolve().parents[2]
 
-LANE = """movemo: 1
-name: lane
-constants: {inv: 1 / 0.45}
-signals: {tp: [-1, 1]}
-automata:
-  Lane:
-    initial: Inside
-    locations:
-      Inside: {reward: 1 - abs(tp) * inv}
-      Edge: {reward: -1}
-    edges:
-      - {from: Inside, to: Edge, when: "OUT"}
-      - {from: Edge, to: Inside, when: "IN"}
-"""
-BELOW = 0.44999999999999996
-
-
-def lane(out: str, back: str):
-    return loads_model(LANE.replace("OUT", out).replace("IN", back), "lane.yaml")
 
 
 def bands(model):
