@@ -17,7 +17,11 @@ crashes, unsound verdicts, traces that do not replay, replay failures,
 monitor/reference and UPPAAL round-trip mismatches, unknown rate with reasons, the
 float64 gap, seconds per model and per query), the problems by signature, the
 command, the machine (nproc, the load average at the start, the end and sampled every 30 s
-between: a shared machine makes wall-clock limits tighter), versions and the git commit.
+between: a shared machine makes wall-clock limits tighter; ``load_average`` has the
+1-minute load at the start, the end and the largest sample), versions and the git commit.
+Every ``unknown`` verdict (seed, query, kind, reason, its class) is written, as the run
+goes, to ``--findings DIR/unknowns.jsonl``, one JSON object a line (the JSON keeps only a
+few examples per class).
 """
 
 from __future__ import annotations
@@ -36,22 +40,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from movemo.fuzz.campaign import Sampling, run_campaign, shrink_problem, slug, summary  # noqa: E402
+from movemo.fuzz.campaign import Sampling, run_campaign, shrink_problem, slug, summary, unknown_rows  # noqa: E402
 from movemo.fuzz.generator import CI_CONFIG, LONG_CONFIG  # noqa: E402
-from movemo.fuzz.harness import FuzzOptions, write_case  # noqa: E402
-
-
-def _preload() -> None:
-    """Import what every case needs once, so that forked cases start at once."""
-    import numpy  # noqa: F401
-    import z3  # noqa: F401
-
-    import movemo.fuzz.oracles
-    import movemo.monitor
-    import movemo.replay
-    import movemo.uppaal
-    import movemo.verify
-    import movemo.verify.sanity  # noqa: F401
+from movemo.fuzz.harness import FuzzOptions, preload, write_case  # noqa: E402
 
 
 def _git() -> dict:
@@ -107,11 +98,18 @@ class _LoadSampler:
     def stop(self) -> dict:
         self._stop.set()
         self._thread.join(timeout=5)
+        self.samples.append(round(os.getloadavg()[0], 2))   # the end, after the last case
         xs = sorted(self.samples)
         if not xs:
             return {}
         return {"period_s": self._period, "n": len(xs), "min": xs[0], "median": xs[len(xs) // 2],
                 "mean": round(sum(xs) / len(xs), 2), "max": xs[-1]}
+
+    def load_average(self) -> dict:
+        """The 1-minute load average at the start, at the end and the largest sample (after :meth:`stop`)."""
+        if not self.samples:
+            return {}
+        return {"start": self.samples[0], "end": self.samples[-1], "max": max(self.samples)}
 
 
 def main(argv=None) -> int:
@@ -143,7 +141,7 @@ def main(argv=None) -> int:
         options = FuzzOptions(depth=args.depth or 15, timeout=args.timeout or 20.0, search_runs=80,
                               search_steps=4000, case_timeout=600.0)
         sampling = Sampling(c_path=5, cli=10, replay_files=10, replay_sim=50)
-    _preload()
+    preload()
     machine_before = _machine()
     load = _LoadSampler()
     t0 = time.monotonic()
@@ -169,12 +167,22 @@ def main(argv=None) -> int:
         print(f"new problem {problem.signature} (seed {spec.seed}) -> {entry.get('shrunk', '-')}", file=sys.stderr,
               flush=True)
 
+    # every unknown verdict (seed, query, reason), one JSON line each, written as the run goes:
+    # the JSON keeps a few examples per class, the next triage wants them all
+    Path(args.findings).mkdir(parents=True, exist_ok=True)
+    unknowns = (Path(args.findings) / "unknowns.jsonl").open("w", encoding="utf-8")
+
     def on_case(i, o):
+        for row in unknown_rows(o):
+            unknowns.write(json.dumps(row, default=str) + "\n")
+        unknowns.flush()
         if i % 25 == 0:
             print(f"[{time.monotonic() - t0:7.0f} s] model {i}: {o.status}", file=sys.stderr, flush=True)
 
-    tally = run_campaign(args.seed, n_models=args.models, minutes=args.minutes, options=options, config=config,
-                         sampling=sampling, jobs=args.jobs, on_new=on_new, on_case=on_case)
+    with unknowns:
+        tally = run_campaign(args.seed, n_models=args.models, minutes=args.minutes, options=options, config=config,
+                             sampling=sampling, jobs=args.jobs, on_new=on_new, on_case=on_case)
+    load_1min = load.stop()
     out = {
         "benchmark": "fuzz",
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
@@ -182,8 +190,10 @@ def main(argv=None) -> int:
         "wall_seconds": round(time.monotonic() - t0, 1),
         "seed": args.seed, "minutes": args.minutes, "quick": args.quick, "jobs": args.jobs,
         "generator": asdict(config), "options": asdict(options), "sampling": asdict(sampling),
-        "machine": {**machine_before, "loadavg_end": list(os.getloadavg()), "load_1min": load.stop(),
+        "machine": {**machine_before, "loadavg_end": list(os.getloadavg()), "load_1min": load_1min,
                     **({"note": args.note} if args.note else {})},
+        "load_average": load.load_average(),
+        "unknowns_file": str(Path(args.findings) / "unknowns.jsonl"),
         "versions": _versions(), "git": _git(),
         **summary(tally),
         "findings": findings,

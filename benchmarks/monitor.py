@@ -13,7 +13,11 @@ used in turn.
 ``n1_ratio`` times compiled and python_ifelse at N = 1 in alternating rounds and
 records the median of the per-round ratios (the issue-15 target: <= 1.0);
 ``n65536_floor`` times the C kernel at N = 65,536 against a numpy sum over the same
-signal arrays (the floor of reading them); ``jax`` is benchmarks/monitor_jax.py's
+signal arrays (the floor of reading them); ``kernel_breakdown`` splits the C path's
+time at N = 1,024 and 65,536 into its pieces (the kernel with prepared arrays with and
+without its check and statistics, the ``Monitor.step`` call around it, and two floor
+kernels: a C sum of every signal row and libm ``cos`` of one signal per env, the one
+transcendental call of the TORCS model); ``jax`` is benchmarks/monitor_jax.py's
 result where that file exists and jax imports.
 
     python benchmarks/monitor.py [--quick] [--no-jax] [--out benchmarks/results/monitor.json]
@@ -165,7 +169,7 @@ def measure(model, quick: bool, n_values=N_VALUES, budget: float | None = None) 
     return results
 
 
-def interleaved(fns: dict, steps: np.ndarray, rounds: int, calls: int) -> dict:
+def interleaved(fns: dict, steps: np.ndarray, rounds: int, calls: int, clock=time.perf_counter) -> dict:
     """Seconds per call of each function, in rounds that alternate between them.
 
     On a shared machine the load changes from second to second; a ratio of two
@@ -178,10 +182,10 @@ def interleaved(fns: dict, steps: np.ndarray, rounds: int, calls: int) -> dict:
         f(steps[0])
     for _ in range(rounds):
         for name, f in fns.items():
-            t0 = time.perf_counter()
+            t0 = clock()
             for k in range(calls):
                 f(steps[k % len(steps)])
-            per[name].append((time.perf_counter() - t0) / calls)
+            per[name].append((clock() - t0) / calls)
     first = next(iter(fns))
     out: dict = {"rounds": rounds, "calls_per_round": calls,
                  "median_s_per_call": {k: float(np.median(v)) for k, v in per.items()}}
@@ -215,6 +219,74 @@ def large_n_floor(model, n: int, quick: bool) -> dict:
     res["ns_per_env_step"] = {k: v / n * 1e9 for k, v in res.pop("median_s_per_call").items()}
     res["load_average"] = _loadavg()
     return res
+
+
+#: the floor kernels of :func:`kernel_breakdown` (``mv_run``'s signature; ``%s`` the
+#: per-env expression over the row ``s`` of ``%d`` signals)
+_FLOOR_KERNEL = """#include <math.h>
+long mv_run(long i0, long n, const double *S, void **ctx, long flags, long *err, double *out) {
+    (void)ctx; (void)flags; (void)err;
+    for (long i = i0; i < n; i++) { const double *s = S + i * %d; out[i] = %s; }
+    return 0;
+}
+"""
+
+
+def kernel_breakdown(model, n: int, quick: bool) -> dict:
+    """Where the C path's time goes at N = ``n``, per env-step (thread CPU time, so
+    the waits for a core on this shared machine do not count; alternating rounds).
+
+    ``kernel_*``: the generated kernel called directly (ctypes, prepared arrays, no
+    ``Monitor.step`` around it) with its check and statistics switched by its flags;
+    ``monitor_step``: the full call (the Python side: the argument test, the output
+    array, the error test); ``c_sum_of_rows``: a C loop summing every signal of each
+    row (reading the signals from memory, nothing else); ``c_cos_one_signal``: libm
+    ``cos`` of one signal per env (the TORCS model calls it once per env-step, for
+    its Speed reward). Differences are medians of per-round differences.
+    """
+    from movemo.monitor.ccode import load_kernel
+
+    steps = driving_signals(model, n, 16, seed=n)
+    mon = compile_model(model, n_envs=n, path="c")
+    if mon.path != "c":
+        return {"reason": "no C compiler"}
+    b, out = mon._backend, np.empty(n)
+    ns = len(model.signal_elements)
+    col = next((j for j, e in enumerate(model.signal_elements) if e.key == "angle"), 0)
+
+    def raw(run, flags):
+        return lambda S: run(0, n, S.ctypes.data, b._ctx_addr, flags, b._err_addr, out.ctypes.data)
+
+    row_sum = f"({{double a = 0.0; for (int j = 0; j < {ns}; j++) a += s[j]; a;}})"  # a GNU C statement expression
+    fns = {"kernel_check_stats": raw(b.kernel.run, 3), "kernel_check": raw(b.kernel.run, 1),
+           "kernel_stats": raw(b.kernel.run, 2), "kernel_step_only": raw(b.kernel.run, 0),
+           "monitor_step": mon.step, "numpy_sum": lambda S: S.sum()}
+    for name, expr in (("c_sum_of_rows", row_sum), ("c_read_one_signal", f"s[{col}]"),
+                       ("c_cos_one_signal", f"cos(s[{col}])")):
+        fns[name] = raw(load_kernel(_FLOOR_KERNEL % (ns, expr)).run, 0)
+    calls = max(4, (2**16 if quick else 2**19) // n)
+    per: dict[str, list[float]] = {k: [] for k in fns}
+    for f in fns.values():
+        f(steps[0])
+    for _ in range(3 if quick else 11):
+        for name, f in fns.items():
+            t0 = time.thread_time()
+            for k in range(calls):
+                f(steps[k % len(steps)])
+            per[name].append((time.thread_time() - t0) / calls / n * 1e9)
+    a = {k: np.array(v) for k, v in per.items()}
+
+    def diff(x, y):
+        return float(np.median(a[x] - a[y]))
+    return {"clock": "thread CPU time", "rounds": len(a["numpy_sum"]), "calls_per_round": calls,
+            "ns_per_env_step": {k: float(np.median(v)) for k, v in a.items()},
+            "pieces_ns_per_env_step": {
+                "python_side (monitor_step - kernel_check_stats)": diff("monitor_step", "kernel_check_stats"),
+                "check (kernel_check_stats - kernel_stats)": diff("kernel_check_stats", "kernel_stats"),
+                "statistics (kernel_check_stats - kernel_check)": diff("kernel_check_stats", "kernel_check"),
+                "step_only": float(np.median(a["kernel_step_only"])),
+                "cos (c_cos_one_signal - c_read_one_signal)": diff("c_cos_one_signal", "c_read_one_signal")},
+            "load_average": _loadavg()}
 
 
 def jax_results(quick: bool) -> dict:
@@ -279,6 +351,7 @@ def main(argv=None) -> int:
     res = measure(model, args.quick)
     res["n1_ratio"] = n1_ratio(model, args.quick)
     res["n65536_floor"] = large_n_floor(model, 65536, args.quick)
+    res["kernel_breakdown"] = {f"n{n}": kernel_breakdown(model, n, args.quick) for n in (1024, 65536)}
     if not args.no_jax:
         res["jax"] = jax_results(args.quick)
     frac, detail = signals_fraction(args.quick)

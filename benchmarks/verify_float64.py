@@ -16,6 +16,7 @@ Updates the ``float64`` key of ``benchmarks/results/verify.json`` (the rest is k
 
 from __future__ import annotations
 
+import statistics
 import time
 from collections import Counter
 from pathlib import Path
@@ -48,12 +49,17 @@ def _rows(props, reals, f64) -> list[dict]:
             for p, r, f in zip(props, reals, f64)]
 
 
-def bench_torcs(timeout: float) -> dict:
+def bench_torcs(timeout: float, rounds: int = 3) -> dict:
+    """``rounds`` alternated runs of each semantics (the machine's load varies by 2x from minute
+    to minute): the ratio of the medians, and every run's seconds."""
     model = load_model(MODEL)
     props = load_properties(PROPS, model)
-    reals, f64, t_reals, t_f64 = _both(model, props, timeout)
+    runs = [_both(model, props, timeout) for _ in range(rounds)]
+    reals, f64 = runs[-1][0], runs[-1][1]
+    t_reals, t_f64 = statistics.median(r[2] for r in runs), statistics.median(r[3] for r in runs)
     rows = _rows(props, reals, f64)
     return {"queries": len(rows), "reals_seconds": t_reals, "float64_seconds": t_f64,
+            "rounds": {"reals": [round(r[2], 3) for r in runs], "float64": [round(r[3], 3) for r in runs]},
             "float64_over_reals": t_f64 / t_reals if t_reals > 0 else None,
             "reals_verdicts": dict(Counter(r["reals"] for r in rows)),
             "float64_verdicts": dict(Counter(r["float64"] for r in rows)),
@@ -95,7 +101,7 @@ def bench_cli() -> dict:
     import sys
 
     out: dict = {"reals": [], "float64": [], "exit": {}}
-    for _ in range(2):
+    for _ in range(3):
         for sem in ("reals", "float64"):
             t0 = time.perf_counter()
             proc = subprocess.run([sys.executable, "-m", "movemo", "verify", str(MODEL), str(PROPS), "--json",
@@ -103,15 +109,16 @@ def bench_cli() -> dict:
             out[sem].append(time.perf_counter() - t0)
             out["exit"][sem] = proc.returncode
     out["float64_over_reals"] = min(out["float64"]) / min(out["reals"])
+    out["float64_over_reals_median"] = statistics.median(out["float64"]) / statistics.median(out["reals"])
     return out
 
 
 def bench_float64(quick: bool = False) -> dict:
     timeout = 10.0 if quick else 30.0
     out = {"what": "reals then float64 in the same run, verify_properties without the sanity checks; "
-                   f"per-query timeout {timeout:g} s; cli: the command with its sanity checks, best of 2 each"}
-    out["torcs"] = bench_torcs(timeout)
+                   f"per-query timeout {timeout:g} s; cli: the command with its sanity checks, 3 alternated runs each"}
+    out["torcs"] = bench_torcs(timeout, 1 if quick else 3)
     out["cli"] = None if quick else bench_cli()
     out["planted_bug"] = bench_planted(timeout)
-    out["mutants"] = bench_mutants(2 if quick else 8, 10.0)
+    out["mutants"] = bench_mutants(2 if quick else 20, 10.0)
     return out

@@ -21,9 +21,10 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from movemo.fuzz.generator import CI_CONFIG, GenConfig, ModelSpec, generate_model
-from movemo.fuzz.harness import CaseOutcome, FuzzOptions, run_case, run_case_isolated, shrink, write_case
+from movemo.fuzz.harness import CaseOutcome, FuzzOptions, QueryOutcome, run_case, run_case_isolated, shrink, write_case
 
-__all__ = ["Tally", "Sampling", "run_campaign", "summary", "case_options", "shrink_problem", "slug", "CI_SEED",
+__all__ = ["Tally", "Sampling", "run_campaign", "summary", "unknown_rows", "is_model_error", "case_options",
+           "shrink_problem", "slug", "CI_SEED",
            "CI_MODELS", "CI_CONFIG_SMALL", "CI_OPTIONS", "CI_SAMPLING", "ci_case_options"]
 
 
@@ -52,82 +53,41 @@ def case_options(base: FuzzOptions, i: int, sampling: Sampling) -> FuzzOptions:
 
 @dataclass
 class Tally:
-    """Counts over many cases (see :func:`summary`)."""
+    """Counts over many cases (see :func:`summary`).
 
-    models: int = 0
-    rejected: int = 0
+    ``n`` holds the plain counts, one Counter rather than a field each: ``models``,
+    ``rejected``, ``crashes``, ``hangs``, ``queries``, ``unknown_model_error`` (queries
+    answered with a model error, SPEC 6 exit 2: not unknowns), ``unsound``,
+    ``traces_checked``/``traces_bad``, ``replays``/``replays_bad``,
+    ``monitor_models``/``monitor_bad``, ``cli_runs``/``cli_bad``, ``float_gap``,
+    ``proved_checked``, ``cheap_unknown``, ``missed_model_errors``, ``broken_claims``,
+    ``sanity_error_models``. The other fields count by class."""
+
+    n: Counter = field(default_factory=Counter)
     rejections: Counter = field(default_factory=Counter)
-    crashes: int = 0
-    hangs: int = 0
-    queries: int = 0
     verdicts: Counter = field(default_factory=Counter)
     kinds: Counter = field(default_factory=Counter)      # "kind verdict" -> count
     unknown_reasons: Counter = field(default_factory=Counter)
     unknown_examples: dict = field(default_factory=dict)   # reason class -> [(seed, query)], a few
-    unknown_model_error: int = 0      # queries answered with a model error (SPEC 6: exit 2), not unknowns
-    unsound: int = 0
-    traces_checked: int = 0
-    traces_bad: int = 0
-    replays: int = 0
-    replays_bad: int = 0
-    monitor_models: int = 0
-    monitor_bad: int = 0
     uppaal: Counter = field(default_factory=Counter)
-    cli_runs: int = 0
-    cli_bad: int = 0
-    float_gap: int = 0
-    proved_checked: int = 0
-    cheap_unknown: int = 0
-    missed_model_errors: int = 0
-    broken_claims: int = 0
-    sanity_error_models: int = 0
     model_seconds: list = field(default_factory=list)
     query_seconds: list = field(default_factory=list)
     problems: dict = field(default_factory=dict)   # signature -> {count, area, kind, seeds, detail}
 
     def add(self, o: CaseOutcome) -> list:
         """Fold one outcome in; returns the problems whose signature is new."""
-        self.models += 1
+        n = self.n
+        n["models"] += 1
         self.model_seconds.append(o.seconds)
         if o.status == "rejected":
-            self.rejected += 1
+            n["rejected"] += 1
             self.rejections[_norm(o.message.split(": ", 1)[-1])] += 1
-        self.crashes += o.status == "crash"
-        self.hangs += o.status == "hang"
+        n["crashes"] += o.status == "crash"
+        n["hangs"] += o.status == "hang"
         if o.status == "ok":
-            self.monitor_models += 1
-            self.monitor_bad += bool(o.monitor)
-            self.uppaal[o.uppaal] += 1
-            self.sanity_error_models += bool(o.sanity_errors)
-            self.missed_model_errors += bool(o.missed_model_error)
-            self.broken_claims += bool(o.broken_claim)
-            if o.cli:
-                self.cli_runs += 1
-                self.cli_bad += bool(o.cli_problems)
+            self._add_checks(o)
         for q in o.queries:
-            self.queries += 1
-            # a query that reaches a model error is answered (SPEC 6: exit 2, with the run):
-            # its own class, not an unknown
-            model_error = q.verdict == "unknown" and q.reason.startswith("model error")
-            self.verdicts["model error" if model_error else q.verdict] += 1
-            self.query_seconds.append(q.seconds)
-            if q.verdict == "unknown" and not model_error:
-                self.unknown_reasons[_norm(q.reason)] += 1
-                examples = self.unknown_examples.setdefault(_norm(q.reason), [])
-                if len(examples) < 3:
-                    examples.append([o.seed, q.text])
-            self.unknown_model_error += model_error
-            self.unsound += bool(q.unsound)
-            if q.verdict in ("violated", "reachable"):
-                self.traces_checked += 1
-                self.traces_bad += bool(q.trace_problems)
-                self.replays += 1
-                self.replays_bad += bool(q.replay_problems)
-            self.kinds[f"{q.kind} {q.verdict}"] += 1
-            if q.verdict in ("proved", "unreachable") and q.kind in ("A[]", "E<>"):
-                self.proved_checked += 1
-                self.float_gap += q.float_gap
-            self.cheap_unknown += q.cheap_unknown
+            self._add_query(o.seed, q)
         new = []
         for p in o.problems():
             entry = self.problems.get(p.signature)
@@ -139,6 +99,58 @@ class Tally:
             if len(entry["seeds"]) < 10:
                 entry["seeds"].append(o.seed)
         return new
+
+    def _add_checks(self, o: CaseOutcome) -> None:
+        """The model-wide oracles of an accepted model."""
+        n = self.n
+        n["monitor_models"] += 1
+        n["monitor_bad"] += bool(o.monitor)
+        self.uppaal[o.uppaal] += 1
+        n["sanity_error_models"] += bool(o.sanity_errors)
+        n["missed_model_errors"] += bool(o.missed_model_error)
+        n["broken_claims"] += bool(o.broken_claim)
+        if o.cli:
+            n["cli_runs"] += 1
+            n["cli_bad"] += bool(o.cli_problems)
+
+    def _add_query(self, seed, q: QueryOutcome) -> None:
+        n = self.n
+        n["queries"] += 1
+        # a query that reaches a model error is answered (SPEC 6: exit 2, with the run):
+        # its own class, not an unknown
+        model_error = is_model_error(q)
+        self.verdicts["model error" if model_error else q.verdict] += 1
+        self.query_seconds.append(q.seconds)
+        if q.verdict == "unknown" and not model_error:
+            self.unknown_reasons[_norm(q.reason)] += 1
+            examples = self.unknown_examples.setdefault(_norm(q.reason), [])
+            if len(examples) < 3:
+                examples.append([seed, q.text])
+        n["unknown_model_error"] += model_error
+        n["unsound"] += bool(q.unsound)
+        if q.verdict in ("violated", "reachable"):
+            n["traces_checked"] += 1
+            n["traces_bad"] += bool(q.trace_problems)
+            n["replays"] += 1
+            n["replays_bad"] += bool(q.replay_problems)
+        self.kinds[f"{q.kind} {q.verdict}"] += 1
+        if q.verdict in ("proved", "unreachable") and q.kind in ("A[]", "E<>"):
+            n["proved_checked"] += 1
+            n["float_gap"] += q.float_gap
+        n["cheap_unknown"] += q.cheap_unknown
+
+
+def is_model_error(q: QueryOutcome) -> bool:
+    """A query answered with a model error (SPEC 6: exit 2, with the run): not an unknown."""
+    return q.verdict == "unknown" and q.reason.startswith("model error")
+
+
+def unknown_rows(o: CaseOutcome) -> list[dict]:
+    """One row per ``unknown`` verdict of a case (model errors excepted): the seed that
+    regenerates the model, the query and the reason, for ``unknowns.jsonl``."""
+    return [{"seed": o.seed, "query": q.text, "kind": q.kind, "reason": q.reason, "class": _norm(q.reason),
+             "seconds": round(q.seconds, 3), "cheap_answer": q.cheap_unknown}
+            for q in o.queries if q.verdict == "unknown" and not is_model_error(q)]
 
 
 def _norm(text: str) -> str:
@@ -157,30 +169,31 @@ def _pct(xs: list, q: float) -> float | None:
 
 def summary(t: Tally) -> dict:
     """The counts of ``benchmarks/results/fuzz.json``."""
-    accepted = t.models - t.rejected
+    n = t.n
+    accepted = n["models"] - n["rejected"]
     unknown = t.verdicts.get("unknown", 0)
     return {
-        "models": t.models, "accepted": accepted, "rejected_by_check": t.rejected,
-        "rejection_rate": round(t.rejected / t.models, 4) if t.models else None,
+        "models": n["models"], "accepted": accepted, "rejected_by_check": n["rejected"],
+        "rejection_rate": round(n["rejected"] / n["models"], 4) if n["models"] else None,
         "rejection_reasons": dict(t.rejections.most_common(12)),
-        "queries": t.queries, "verdicts": dict(t.verdicts), "verdicts_by_kind": dict(t.kinds),
-        "crashes": t.crashes, "hangs": t.hangs,
-        "crash_rate": round(t.crashes / accepted, 4) if accepted else None,
-        "unsound_verdicts": t.unsound, "proved_or_unreachable_checked": t.proved_checked,
-        "traces_checked": t.traces_checked, "traces_not_replaying": t.traces_bad,
-        "replays": t.replays, "replay_failures": t.replays_bad,
-        "monitor_models": t.monitor_models, "monitor_mismatches": t.monitor_bad,
+        "queries": n["queries"], "verdicts": dict(t.verdicts), "verdicts_by_kind": dict(t.kinds),
+        "crashes": n["crashes"], "hangs": n["hangs"],
+        "crash_rate": round(n["crashes"] / accepted, 4) if accepted else None,
+        "unsound_verdicts": n["unsound"], "proved_or_unreachable_checked": n["proved_checked"],
+        "traces_checked": n["traces_checked"], "traces_not_replaying": n["traces_bad"],
+        "replays": n["replays"], "replay_failures": n["replays_bad"],
+        "monitor_models": n["monitor_models"], "monitor_mismatches": n["monitor_bad"],
         "uppaal": dict(t.uppaal), "uppaal_mismatches": t.uppaal.get("mismatch", 0) + t.uppaal.get("import-error", 0),
-        "cli_runs": t.cli_runs, "cli_problems": t.cli_bad,
-        "unknown_rate": round(unknown / t.queries, 4) if t.queries else None,
+        "cli_runs": n["cli_runs"], "cli_problems": n["cli_bad"],
+        "unknown_rate": round(unknown / n["queries"], 4) if n["queries"] else None,
         "unknown_reasons": dict(t.unknown_reasons.most_common(12)),
         "unknown_examples": {r: t.unknown_examples[r] for r, _n in t.unknown_reasons.most_common(12)},
-        "model_error_queries": t.unknown_model_error,
-        "unknown_with_cheap_answer": t.cheap_unknown,
-        "float64_gap": t.float_gap,
-        "models_with_sanity_errors": t.sanity_error_models,
-        "missed_model_errors": t.missed_model_errors,
-        "unsound_sanity_claims": t.broken_claims,
+        "model_error_queries": n["unknown_model_error"],
+        "unknown_with_cheap_answer": n["cheap_unknown"],
+        "float64_gap": n["float_gap"],
+        "models_with_sanity_errors": n["sanity_error_models"],
+        "missed_model_errors": n["missed_model_errors"],
+        "unsound_sanity_claims": n["broken_claims"],
         "seconds_per_model": {"median": _pct(t.model_seconds, 0.5), "p90": _pct(t.model_seconds, 0.9),
                               "max": _pct(t.model_seconds, 1.0),
                               "mean": round(statistics.fmean(t.model_seconds), 4) if t.model_seconds else None},
@@ -271,7 +284,10 @@ CI_SAMPLING = Sampling(c_path=0, cli=0, replay_files=0, replay_sim=0, sanity=4)
 
 
 def ci_case_options(i: int) -> FuzzOptions:
-    """Model ``i`` of the CI run: the sampled oracles (vector path, UPPAAL, replay) by index."""
+    """Model ``i`` of the CI run: the sampled oracles (vector path, UPPAAL, replay) by index.
+
+    UPPAAL's round trip (about 0.2 s a model, the dearest oracle after verify) runs on
+    every eighth model: 25 of the 200."""
     o = case_options(CI_OPTIONS, i, CI_SAMPLING)
     return replace(o, monitor_paths=o.monitor_paths + (("vector",) if i % 3 == 1 else ()),
-                   uppaal=i % 4 == 2, replay=i % 5 == 3, float_search=i % 6 == 5)
+                   uppaal=i % 8 == 2, replay=i % 5 == 3, float_search=i % 6 == 5)

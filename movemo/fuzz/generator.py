@@ -260,6 +260,13 @@ class QuerySpec:
         return f"{self.kind} {self.body.text()}"
 
 
+def _section(out: list[str], key: str, lines: list[str]) -> None:
+    """A block of the model file (``key:`` and its indented lines), left out when empty."""
+    if lines:
+        out.append(f"{key}:")
+        out += lines
+
+
 @dataclass(frozen=True)
 class ModelSpec:
     """A generated model and its queries, as plain data (renders to YAML and a .q file)."""
@@ -283,9 +290,7 @@ class ModelSpec:
         out = ["movemo: 1", f"name: {self.name}"]
         if self.dt is not None:
             out.append(f"dt: {self.dt}")
-        if self.constants:
-            out.append("constants:")
-            out += [f"  {n}: {v}" for n, v in self.constants]
+        _section(out, "constants", [f"  {n}: {v}" for n, v in self.constants])
         out.append("signals:")
         for s in self.signals:
             if s.shape or s.typical is not None:
@@ -297,9 +302,7 @@ class ModelSpec:
                 out.append(f"  {s.name}: {{{', '.join(parts)}}}")
             else:
                 out.append(f"  {s.name}: [{s.lo}, {s.hi}]")
-        if self.assume:
-            out.append("assume:")
-            out += [f"  - {q(a.text())}" for a in self.assume]
+        _section(out, "assume", [f"  - {q(a.text())}" for a in self.assume])
         if self.variables:
             out.append("variables:")
             for v in self.variables:
@@ -307,9 +310,7 @@ class ModelSpec:
                 out.append(f"  {v.name}: {{type: {v.type}, init: {v.init}{rng}}}")
         if self.clocks:
             out.append(f"clocks: [{', '.join(self.clocks)}]")
-        if self.functions:
-            out.append("functions:")
-            out += [f"  {q(h)}: {q(b.text())}" for h, b in self.functions]
+        _section(out, "functions", [f"  {q(h)}: {q(b.text())}" for h, b in self.functions])
         out.append("automata:")
         for a in self.automata:
             out += [f"  {a.name}:", f"    initial: {a.initial}", "    locations:"]

@@ -36,7 +36,7 @@ from typing import Any
 from movemo.fuzz.generator import BOOL, INT, AutomatonSpec, EdgeSpec, G, LocationSpec, ModelSpec, leaf
 
 __all__ = ["FuzzOptions", "QueryOutcome", "CaseOutcome", "Problem", "run_case", "run_case_isolated",
-           "shrink", "write_case"]
+           "shrink", "write_case", "preload"]
 
 LOCATED = re.compile(r"^.+:\d+:\d+: \S")
 
@@ -393,6 +393,9 @@ def _check_bound(model, prop, r, options: FuzzOptions, seed: int, timed) -> dict
             return {"unsound": f"{prop.kind}{{φ}} unreachable, but φ holds at step {res.hit.hit}: "
                                f"signals {res.hit.to_json()}"}
         return {}
+    bracket = getattr(r, "bracket", None)
+    if r.verdict.value == "proved" and bracket is not None:
+        return _check_bracket(model, prop, r, bracket, options, seed, timed)
     if r.verdict.value != "proved" or r.value is None:
         return {}
     out: dict[str, Any] = {}
@@ -408,6 +411,30 @@ def _check_bound(model, prop, r, options: FuzzOptions, seed: int, timed) -> dict
         else:
             bad = timed("trace", oracles.check_bound_trace, model, prop, r.value, r.trace.to_json())
             out["trace_problems"] = tuple(bad)
+    return out
+
+
+def _check_bracket(model, prop, r, bracket, options: FuzzOptions, seed: int, timed) -> dict:
+    """``sup in [lo, hi]`` (an answer, counted ``proved``): narrow and ordered, no run goes
+    beyond the proved end (sup: ``hi``; inf: ``lo``; a run that does is unsound), and the
+    trace (required) reaches the other end. Neither end is claimed to be the value."""
+    from movemo.fuzz import oracles
+
+    lo, hi = bracket
+    problems = oracles.bracket_problems(prop, lo, hi)
+    out: dict[str, Any] = {}
+    proved = hi if prop.kind == "sup" else lo
+    res = timed("search", oracles.search, model, oracles.bound_claim(prop, proved, True), "A[]", options.depth,
+                options.search_runs, seed=seed, max_steps=options.search_steps)
+    if res.hit is not None:
+        out["unsound"] = (f"{prop.kind} in [{float(lo)!r}, {float(hi)!r}], but a run goes beyond "
+                          f"{float(proved)!r} at step {res.hit.hit}: signals {res.hit.to_json()}")
+    if r.trace is None:
+        problems.append("bracket without a trace")
+    else:
+        problems += timed("trace", oracles.check_bracket_trace, model, prop, lo, hi, r.trace.to_json())
+    if problems:
+        out["trace_problems"] = tuple(problems)
     return out
 
 
@@ -466,6 +493,25 @@ def _cli_check(spec: ModelSpec, options: FuzzOptions, tag: str, results, model, 
 
 
 # ---------------------------------------------------------------- isolation
+#: what a case imports lazily: loaded once in the parent, every forked case inherits it
+#: (without it each case paid the imports again: z3, numpy, the monitor, UPPAAL, replay,
+#: and sympy through the region repair; about 2 s a case on the CI corpus, most of its time).
+#: The simulator and the plots (``replay_files``/``replay_sim``, a sample of long runs) are
+#: left out: they import highway-env and matplotlib, seconds that a CI run never needs.
+PRELOAD = ("numpy", "z3", "movemo.lang.properties", "movemo.fuzz.oracles", "movemo.monitor", "movemo.replay",
+           "movemo.uppaal.exporter", "movemo.uppaal.importer", "movemo.verify", "movemo.verify.sanity",
+           "movemo.verify.region", "movemo.verify.float_error", "movemo.verify.witness", "movemo.verify.liveness",
+           "movemo.verify.bounds", "movemo.verify.compose", "movemo.verify.simulate")
+
+
+def preload() -> None:
+    """Import :data:`PRELOAD` (idempotent), so that forked cases start at once."""
+    import importlib
+
+    for name in PRELOAD:
+        importlib.import_module(name)
+
+
 def _child(conn, spec, options, tag):
     try:
         conn.send(run_case(spec, options, tag))
@@ -476,6 +522,7 @@ def _child(conn, spec, options, tag):
 def run_case_isolated(spec: ModelSpec, options: FuzzOptions = FuzzOptions(), tag: str | None = None
                       ) -> CaseOutcome:
     """:func:`run_case` in a forked child killed after ``options.case_timeout`` seconds."""
+    preload()
     ctx = mp.get_context("fork")
     a, b = ctx.Pipe(duplex=False)
     p = ctx.Process(target=_child, args=(b, spec, options, tag))
@@ -505,7 +552,11 @@ def run_case_isolated(spec: ModelSpec, options: FuzzOptions = FuzzOptions(), tag
 
 
 def _kill_tree(pid: int) -> None:
-    """Kill the children of a case process (verify workers), found through /proc."""
+    """Kill the children of a case process (verify workers), found through /proc.
+
+    Only below a case process of ours: never init's tree, nor this process' own."""
+    if pid <= 1 or pid == os.getpid():
+        return
     try:
         for d in os.listdir("/proc"):
             if d.isdigit():

@@ -633,6 +633,49 @@ def bound_claim(prop, value: Fraction, attained: bool):
 def check_bound_trace(model: Model, prop, value: Fraction, trace_json: dict) -> list[str]:
     """An attained ``sup``/``inf`` comes with a trace: legal steps, and at its last step φ
     holds and ``e`` equals the value (within 1e-12 relative where cos, sin, ... are used)."""
+    problems, got = _bound_trace_end(model, prop, trace_json)
+    if problems:
+        return problems
+    close = abs(got - value) <= abs(value) * TRANSCENDENTAL_SLACK if uses_transcendental(model) else got == value
+    return [] if close else [f"the last step has {float(got)!r}, the value is {float(value)!r}"]
+
+
+#: relative slack of a traced value where cos, sin, ... are used (evaluated to 60 digits, not exactly)
+TRANSCENDENTAL_SLACK = Fraction(1, 10 ** 12)
+#: a bracket is an answer when it is this narrow (relative), or one float64 ulp of its proved end
+BRACKET_REL = Fraction(1, 10 ** 9)
+
+
+def bracket_problems(prop, lo: Fraction, hi: Fraction) -> list[str]:
+    """A ``sup``/``inf`` bracket ``[lo, hi]`` is an answer only when it is ordered and
+    narrow: at most :data:`BRACKET_REL` relative, or one ulp of the proved end (``hi``
+    for sup, ``lo`` for inf) where that is wider."""
+    if lo > hi:
+        return [f"bracket [{float(lo)!r}, {float(hi)!r}] has lo > hi"]
+    end = hi if prop.kind == "sup" else lo
+    width = max(max(abs(lo), abs(hi)) * BRACKET_REL, Fraction(math.ulp(float(end))))
+    if hi - lo > width:
+        return [f"bracket [{float(lo)!r}, {float(hi)!r}] is wider than {float(width):.3g}: not an answer"]
+    return []
+
+
+def check_bracket_trace(model: Model, prop, lo: Fraction, hi: Fraction, trace_json: dict) -> list[str]:
+    """A bracket's trace: legal steps, φ at its last step, and ``e`` there reaching the
+    bracket's other end (``>= lo`` for sup, ``<= hi`` for inf; 1e-12 relative slack
+    where cos, sin, ... are used): the value lies in the bracket because a run reaches it."""
+    problems, got = _bound_trace_end(model, prop, trace_json)
+    if problems:
+        return problems
+    end = lo if prop.kind == "sup" else hi
+    slack = abs(end) * TRANSCENDENTAL_SLACK if uses_transcendental(model) else Fraction(0)
+    reached = got >= end - slack if prop.kind == "sup" else got <= end + slack
+    side = ">=" if prop.kind == "sup" else "<="
+    return [] if reached else [f"the last step has {float(got)!r}, the bracket needs {side} {float(end)!r}"]
+
+
+def _bound_trace_end(model: Model, prop, trace_json: dict) -> tuple[list[str], Fraction]:
+    """Replay a ``sup``/``inf`` trace exactly: the problems (an illegal step, φ false at
+    the end) and ``e``'s exact value at its last step."""
     from movemo.verify.results import Trace
 
     trace = Trace.from_json(json.loads(json.dumps(trace_json)), model)
@@ -641,14 +684,12 @@ def check_bound_trace(model: Model, prop, value: Fraction, trace_json: dict) -> 
         try:
             r = it.step(ts.signal_dict())
         except MODEL_ERRORS as e:
-            return [f"step {n}: the reference semantics raises {type(e).__name__}: {e}"]
+            return [f"step {n}: the reference semantics raises {type(e).__name__}: {e}"], Fraction(0)
         if not _env_ok(r):
-            return [f"step {n}: {[v for v in r.violations if v.startswith(('signal', 'assumption'))]}"]
+            return [f"step {n}: {[v for v in r.violations if v.startswith(('signal', 'assumption'))]}"], Fraction(0)
     if not bool(it.evaluate(prop.body)):
-        return ["the condition does not hold at the last step"]
-    got = Fraction(it.evaluate(prop.target))
-    close = abs(got - value) <= abs(value) * Fraction(1, 10 ** 12) if uses_transcendental(model) else got == value
-    return [] if close else [f"the last step has {float(got)!r}, the value is {float(value)!r}"]
+        return ["the condition does not hold at the last step"], Fraction(0)
+    return [], Fraction(it.evaluate(prop.target))
 
 
 def _influence(model: Model, exprs) -> tuple[set, set, set, set]:

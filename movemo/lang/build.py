@@ -20,6 +20,11 @@ import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
+from io import StringIO
+
+from ruamel.yaml import YAML
+from ruamel.yaml.comments import CommentedMap, CommentedSeq
+from ruamel.yaml.scalarstring import DoubleQuotedScalarString as Q
 
 from movemo.errors import ModelError, SourcePos
 from movemo.lang.checker import RESERVED, Context, FunctionDef, Scope, check_expression
@@ -228,6 +233,42 @@ class ModelBuilder:
 
     def reward_expression(self, text: str, pos: SourcePos | None = None) -> None:
         self.reward_spec = ("expression", str(text), pos)
+
+    # -- writing --------------------------------------------------------------------
+    def yaml_text(self, comment: str = "") -> str:
+        """What was declared, as the YAML text of a movemo model file (``comment`` heads it).
+
+        Expressions are written as they were given (so text from :func:`movemo.lang.expr.to_text`
+        reads back as the same trees); numbers exactly (a rational as ``p / q``). A loader's
+        ``simulator:`` section is no part of the builder, so it is not written."""
+        doc = CommentedMap([("movemo", 1), ("name", self.name), ("description", self.description),
+                            ("dt", _yaml_number(self.dt))])
+        if self.constants:
+            doc["constants"] = CommentedMap((n, _yaml_number(v)) for n, v, _ in self.constants)
+        doc["signals"] = CommentedMap((n, _signal_doc(lo, hi, shape, typical)) for n, lo, hi, shape, *_, typical
+                                      in self.signals)
+        variables = CommentedMap((n, _flow_map(type=ty, init=init if isinstance(init, bool) else _yaml_number(init)))
+                                 for n, ty, init, *_ in self.variables)
+        for n, _ty, _init, rng, *_ in self.variables:
+            if rng is not None:
+                variables[n]["range"] = _flow([_yaml_number(rng[0]), _yaml_number(rng[1])])
+        sections = {"assume": CommentedSeq(Q(t) for t, _ in self.assumptions), "variables": variables,
+                    "clocks": _flow([c for c, _ in self.clocks]),
+                    "functions": CommentedMap((f"{n}({', '.join(ps)})" if ps else n, Q(body))
+                                              for n, ps, body, *_ in self.functions)}
+        doc.update((k, v) for k, v in sections.items() if v)
+        doc["automata"] = CommentedMap((a.name, _automaton_doc(a)) for a in self.automata)
+        kind, *spec = self.reward_spec
+        doc["reward"] = "sum" if kind == "sum" else Q(spec[0]) if kind == "expression" else CommentedMap(
+            weights=CommentedMap((k, _yaml_number(_fraction(w, None, "weight"))) for k, w in spec[0].items()))
+        if comment:
+            doc.yaml_set_start_comment(comment)
+        out = StringIO()
+        y = YAML()
+        y.width = 4096
+        y.indent(mapping=2, sequence=4, offset=2)
+        y.dump(doc, out)
+        return out.getvalue()
 
     # -- building -------------------------------------------------------------------
     def _parse(self, text: str, pos: SourcePos | None) -> RawNode:
@@ -499,3 +540,51 @@ def _reward_order(automata: tuple[Automaton, ...]) -> tuple[str, ...]:
         if a.name not in state:
             visit(a.name, [a.name])
     return tuple(order)
+
+
+def _automaton_doc(a: AutomatonBuilder) -> CommentedMap:
+    locations, edges = CommentedMap(), CommentedSeq()
+    for l in a.locations:
+        locations[l.name] = CommentedMap(reward=Q(l.reward))
+        if l.invariant is not None:
+            locations[l.name]["invariant"] = Q(l.invariant)
+    for e in a.edges:
+        edges.append(CommentedMap({"from": e.source, "to": e.target}))
+        if e.when != "true":
+            edges[-1]["when"] = Q(e.when)
+        if e.do:
+            edges[-1]["do"] = CommentedSeq(Q(t) for t, _ in e.do)
+    return CommentedMap(initial=a.initial, locations=locations, edges=edges)
+
+
+def _signal_doc(lo, hi, shape: int, typical) -> CommentedSeq | CommentedMap:
+    rng = _flow([_yaml_number(lo), _yaml_number(hi)])
+    if not shape and typical is None:
+        return rng
+    spec = _flow_map(shape=int(shape), range=rng) if shape else _flow_map(range=rng)
+    if typical is not None:
+        values = [_yaml_number(v) for v in typical[0]]
+        spec["typical"] = _flow(values) if shape else values[0]
+    return spec
+
+
+def _yaml_number(v: Fraction | ConstText) -> int | float | str:
+    """``v`` as YAML that the loader reads back exactly: an int, a float that is ``v``, else ``p / q``."""
+    if isinstance(v, ConstText):
+        return v.text
+    if v.denominator == 1:
+        return int(v)
+    f = float(v)
+    return f if Fraction(repr(f)) == v else f"{v.numerator} / {v.denominator}"
+
+
+def _flow(items) -> CommentedSeq:
+    s = CommentedSeq(items)
+    s.fa.set_flow_style()
+    return s
+
+
+def _flow_map(**kw) -> CommentedMap:
+    m = CommentedMap(kw)
+    m.fa.set_flow_style()
+    return m

@@ -342,10 +342,11 @@ def c_source(model: Model) -> str:
     double *out)`` steps envs ``i0 .. n-1`` (combined rewards also into ``out``): ``S`` the
     (n, signals) C-ordered rows, ``ctx`` the
     addresses of :data:`CTX` (per env rows: ``L``, ``changes``, ``entered`` (n,
-    automata), ``R`` and ``sums`` (n, automata + 1); the rest (rows, n) columns,
-    ``P[j * n + i]``, ``V[r * n + i]``, ``counts[location * n + i]``: a stint's end
-    touches one stream per location, which measured faster at N = 65,536 than a
-    per-env row); ``flags`` bit 0: check each block of
+    automata), ``R`` and ``sums`` (n, automata + 1), ``counts`` (n, locations of all
+    automata: the changes are counted after each block of envs, and a per-env row
+    measured faster there than one column per location, whose sparse accesses each
+    miss the caches at N = 65,536: docs/monitor.md); the rest (rows, n) columns,
+    ``P[j * n + i]``, ``V[r * n + i]``); ``flags`` bit 0: check each block of
     :data:`CHECK_BLOCK` envs first, bit 1: statistics. Returns 0; ``-1 - i`` if env
     ``i`` is the first whose signals fail the check (its block and the later ones
     not stepped); or an error code (:data:`ERR_DIV`, :data:`ERR_SQRT`: the envs before
@@ -451,7 +452,7 @@ def c_source(model: Model) -> str:
               "    for (long j = 0; j < nev; j++) {",
               f"        const int64_t x = ev_env[j]; const long i = x / {max(na, 1)};",
               "        changes[x] += 1;",
-              "        counts[ev_loc[j] * n + i] += k[i] - entered[x];",
+              f"        counts[i * {max(ncol, 1)} + ev_loc[j]] += k[i] - entered[x];",
               "        entered[x] = k[i];",
               "    }",
               "}"]

@@ -779,8 +779,9 @@ class _VectorBackend:
 class _CBackend(_VectorBackend):
     """A generated C kernel over all environments (:mod:`movemo.monitor.ccode`).
 
-    The state is the numpy backend's, in contiguous (rows, N) arrays the kernel reads
-    and writes in place (locations in the smallest int type, real variables float64, bool
+    The state is the numpy backend's, in contiguous arrays the kernel reads and writes
+    in place (per-env rows or (rows, N) columns, as :func:`movemo.monitor.ccode.c_source`
+    says; locations in the smallest int type, real variables float64, bool
     variables as bytes viewed as bool); one ctypes call checks every environment's signals, one
     steps them and updates the episode statistics.
     """
@@ -810,8 +811,8 @@ class _CBackend(_VectorBackend):
         self.changes = self.changesT.T
         self.enteredT = np.ones((n, na), dtype=np.int64)
         self.entered = self.enteredT.T
-        self.countsT = np.zeros((self.counts.shape[1], n), dtype=np.int64)
-        self.counts = self.countsT.T
+        self.countsT = np.zeros((n, self.counts.shape[1]), dtype=np.int64)
+        self.counts = self.countsT  # per env rows, as the kernel reads them
         real = [i for i, v in enumerate(vars_) if not isinstance(v, bool)]
         boo = [i for i, v in enumerate(vars_) if isinstance(v, bool)]
         self.V2 = np.zeros((max(len(real), 1), n))

@@ -330,7 +330,9 @@ def _with_lasso(result: ReplayResult, model: Model, prop: Property, doc: TraceDo
             "monitor_rounds": 0, "monitor_repeats": None, "monitor_difference": None}
     if problem is None:
         cone = lasso_rule(model, prop, with_reward=reward_problem is None).cone.automata
-        rounds, diff = _monitor_rounds(model, doc, steps[k - 1:], cone, monitor)
+        # where the reward need not repeat (a clock it reads keeps growing), the monitor's
+        # rounds are compared on locations only
+        rounds, diff = _monitor_rounds(model, doc, steps[k - 1:], cone, monitor, rewards=reward_problem is None)
         info.update(monitor_rounds=rounds, monitor_repeats=diff is None, monitor_difference=diff)
         paid = (f"sums to {float(loop_reward):.6g}" if repeats else
                 f"but the reward does not repeat with it ({reward_problem})")
@@ -343,23 +345,24 @@ def _with_lasso(result: ReplayResult, model: Model, prop: Property, doc: TraceDo
     return dataclasses.replace(result, lasso=info, status=Status.LOOP_OPEN, message=msg)
 
 
-def _monitor_rounds(model: Model, doc: TraceDoc, first: list[StepReplay], cone, monitor: MonitorRunner
-                    ) -> tuple[int, str | None]:
+def _monitor_rounds(model: Model, doc: TraceDoc, first: list[StepReplay], cone, monitor: MonitorRunner,
+                    rewards: bool = True) -> tuple[int, str | None]:
     """Run the loop :data:`LOOP_ROUNDS` more times on the monitor (it is at the end of the
-    trace); the first difference from the first round in the cone's locations or rewards."""
+    trace); the first difference from the first round in the cone's locations or (with
+    ``rewards``) rewards."""
     loop = doc.steps[_loop_start(doc) - 1:]
     for r in range(LOOP_ROUNDS):
         for ts, was in zip(loop, first):
             try:
-                locs, rewards = monitor.step(float_signals(ts, model))
+                locs, paid = monitor.step(float_signals(ts, model))
             except (FloatingPointError, *UNDEFINED) as e:
                 return r + 1, f"round {r + 2}, step {ts.k}: {e}"
             for a in sorted(cone):
                 if locs[a] != was.monitor["locations"][a]:
                     return r + 1, (f"round {r + 2}, step {ts.k}: {a} in {locs[a]}, first round "
                                    f"{was.monitor['locations'][a]}")
-                if not values_close(rewards[a], was.monitor["rewards"][a]):
-                    return r + 1, (f"round {r + 2}, step {ts.k}: {a}.reward {rewards[a]!r}, first round "
+                if rewards and not values_close(paid[a], was.monitor["rewards"][a]):
+                    return r + 1, (f"round {r + 2}, step {ts.k}: {a}.reward {paid[a]!r}, first round "
                                    f"{was.monitor['rewards'][a]!r}")
     return LOOP_ROUNDS, None
 

@@ -12,15 +12,12 @@ import re
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
-from io import StringIO
 from pathlib import Path
 from typing import Any
 
-from ruamel.yaml import YAML
-from ruamel.yaml.comments import CommentedMap, CommentedSeq
-from ruamel.yaml.scalarstring import DoubleQuotedScalarString as Q
-
 from movemo.errors import ModelError, SourcePos
+from movemo.lang import expr as ex
+from movemo.lang.build import ModelBuilder
 from movemo.lang.checker import RESERVED
 from movemo.lang.expr import At, Var
 from movemo.lang.model import Model
@@ -33,6 +30,8 @@ from movemo.uppaal.translate import TRUE, Sym, SymbolicState, Translator, Val, l
 from movemo.uppaal.xmltree import XNode, parse_xml, parsed
 
 __all__ = ["ImportResult", "import_uppaal", "imports_uppaal"]
+
+OVERLAP_TIMEOUT_MS = 2000  # per pair of guards
 
 
 @dataclass
@@ -414,15 +413,17 @@ class _Importer:
 
     def _is_step_clock(self, name: str) -> bool:
         items = self.env_writes.get(name, [])
-        for _, i in items:
-            v = i.value
-            if not (isinstance(v, clike.BinOp) and v.op == "+" and isinstance(v.left, Name) and v.left.id == name):
-                return False
-            try:
-                self._constant(v.right, "a clock increment")
-            except UppaalError:
-                return False
-        return bool(items)
+        return bool(items) and all(self._increment(name, i.value) is not None for _, i in items)
+
+    def _increment(self, name: str, v) -> Fraction | None:
+        """``k`` where ``v`` is ``name + k`` with a constant number ``k`` (a step clock's update)."""
+        if not (isinstance(v, BinOp) and v.op == "+" and isinstance(v.left, Name) and v.left.id == name):
+            return None
+        try:
+            k = self._constant(v.right, "a clock increment")
+        except UppaalError:
+            return None
+        return None if isinstance(k, bool) else k
 
     def _only_env_writes(self, name: str) -> bool:
         return self._not_in_others(name, lambda p: (t.label("assignment") for t in self._edges(p)))
@@ -745,11 +746,11 @@ class _Importer:
             seen_signals.add(key)
             if name in self.map.signals:
                 return "signal"
-            vals = _sample_range(item.value, sel_vars, self._constant)
+            vals = self._sample_range(item.value, sel_vars)
             if vals is None:
-                raise UppaalError(f"the environment assigns signal {name} from something other than a select value "
-                                  "(a*i + b, optionally clamped with fmin/fmax): give its range in the mapping file",
-                                  item.value.pos)
+                raise UppaalError(f"the environment assigns signal {name} from something other than select values "
+                                  "(a*i + b, each read once, optionally clamped with fmin/fmax): give its range in "
+                                  "the mapping file", item.value.pos)
             key_index = int(index) if index is not None else None
             rng = self.signals[name]["ranges"].setdefault(key_index, [min(vals), max(vals)])
             rng[0], rng[1] = min(rng[0], *vals), max(rng[1], *vals)
@@ -766,18 +767,13 @@ class _Importer:
                                   "previous step's value", item.pos)
             return "prev"
         if name in self.env_vars:
-            v = item.value
-            if (isinstance(v, BinOp) and v.op == "+" and isinstance(v.left, Name) and v.left.id == name):
-                try:
-                    k = self._constant(v.right, "a clock increment")
-                except UppaalError:
-                    k = None
-                if k is not None and not isinstance(k, bool):
-                    if name in self.combined_names:
-                        raise UppaalError(f"{name} is both a step clock and the combined reward", item.pos)
-                    self._declare_step_clock(name)
-                    step_clock[name] = Fraction(k)
-                    return "clock"
+            k = self._increment(name, item.value)
+            if k is not None:
+                if name in self.combined_names:
+                    raise UppaalError(f"{name} is both a step clock and the combined reward", item.pos)
+                self._declare_step_clock(name)
+                step_clock[name] = k
+                return "clock"
             auto = self._reward_owner(name)
             if auto is not None:
                 self._declare_env_reward(name, auto, item)
@@ -787,6 +783,26 @@ class _Importer:
         raise UppaalError(f"the environment assigns {name}: movemo environments only sample signals (from select "
                           "or as named in the mapping), keep their previous values, advance clocks (c = c + dt) and "
                           "compute the combined reward", item.pos)
+
+    def _sample_range(self, node, sel: dict) -> tuple[Fraction, Fraction] | None:
+        """The values a sampled signal takes over the select ranges ``sel``: exact where
+        ``node`` reads each select value once, through + - and * / by constants, and
+        fmin/fmax (interval arithmetic on the translated tree); else None."""
+        from movemo.verify.float_error import Bound, error_bound
+
+        try:
+            e = Translator(lambda n, _: Sym("var", "real", n) if n in sel else self.consts.get(n)).expr(node, None).expr
+        except UppaalError:
+            return None
+        names = [n.name for n in ex.iter_nodes(e) if isinstance(n, ex.Var)]
+        linear = all(isinstance(n, (ex.Num, ex.Var)) or (isinstance(n, ex.Unary) and n.op == "-")
+                     or (isinstance(n, ex.Call) and n.fn in ("min", "max"))
+                     or (isinstance(n, ex.Binary) and (n.op in ("+", "-") or (n.op in ("*", "/") and isinstance(
+                         n.right, ex.Num)) or (n.op == "*" and isinstance(n.left, ex.Num)))) for n in ex.iter_nodes(e))
+        if not names or len(set(names)) != len(names) or not linear:
+            return None
+        b = error_bound(e, {n: Bound(lo, hi, Fraction(0)) for n, (lo, hi) in sel.items()})
+        return None if b.lo is None or b.hi is None else (b.lo, b.hi)
 
     def _declare_prev(self, name: str, signal: str, item) -> None:
         sym = self.globals.get(name)
@@ -964,169 +980,88 @@ def _conjuncts(e) -> list:
     return [e]
 
 
-def _affine(node, sel: dict, const) -> tuple[str, Fraction, Fraction] | None:
-    """``node`` as a*i + b in one select variable i: (i, a, b), or None."""
-    if isinstance(node, Name) and node.id in sel:
-        return node.id, Fraction(1), Fraction(0)
-    if not (isinstance(node, BinOp) and node.op in ("*", "/", "+", "-")):
-        return None
-    l, r = _affine(node.left, sel, const), _affine(node.right, sel, const)
-    try:
-        lc = None if l else Fraction(const(node.left, "x"))
-        rc = None if r else Fraction(const(node.right, "x"))
-    except (UppaalError, TypeError):
-        return None
-    if node.op == "*" and l and rc is not None:
-        return l[0], l[1] * rc, l[2] * rc
-    if node.op == "*" and r and lc is not None:
-        return r[0], r[1] * lc, r[2] * lc
-    if node.op == "/" and l and rc:
-        return l[0], l[1] / rc, l[2] / rc
-    if node.op in "+-" and l and rc is not None:
-        return l[0], l[1], l[2] + rc if node.op == "+" else l[2] - rc
-    if node.op == "+" and r and lc is not None:
-        return r[0], r[1], r[2] + lc
-    if node.op == "-" and r and lc is not None:
-        return r[0], -r[1], lc - r[2]
-    return None
-
-
-def _sample_range(node, sel, const) -> tuple[Fraction, Fraction] | None:
-    """The values a sampled signal takes: a*i + b over i's select range, clamped by fmin/fmax."""
-    aff = _affine(node, sel, const)
-    if aff is not None:
-        i, a, b = aff
-        lo, hi = sel[i]
-        return min(a * lo + b, a * hi + b), max(a * lo + b, a * hi + b)
-    if isinstance(node, clike.CallE) and node.fn in ("fmin", "fmax") and len(node.args) == 2:
-        for c_node, e_node in (node.args, node.args[::-1]):
-            try:
-                c = Fraction(const(c_node, "a bound"))
-            except (UppaalError, TypeError):
-                continue
-            r = _sample_range(e_node, sel, const)
-            if r is None:
-                return None
-            f = min if node.fn == "fmin" else max
-            return f(r[0], c), f(r[1], c)
-    return None
-
-
-def _build_model(imp) -> tuple[Model, CommentedMap]:
-    """Check the translation with movemo's builder, positions pointing into the XML, and
-    lay out the same content as a YAML document (written by :func:`_to_yaml`)."""
-    from movemo.lang.build import ModelBuilder
-
+def _build_model(imp) -> tuple[Model, ModelBuilder]:
+    """Check the translation with movemo's builder, positions pointing into the XML (the
+    builder writes the same content as the YAML file)."""
     _widen_int_variables(imp)
-    b = ModelBuilder(imp.name, source=imp.file, description=f"imported from UPPAAL ({Path(imp.file).name})")
+    b = ModelBuilder(imp.name, source=imp.file,
+                     description=f"imported from UPPAAL ({Path(imp.file).name}) by movemo import-uppaal")
     b.set_dt(imp.dt)
-    doc = CommentedMap()
-    doc["movemo"], doc["name"] = 1, imp.name
-    doc["description"] = f"imported from UPPAAL ({Path(imp.file).name}) by movemo import-uppaal"
-    doc["dt"] = _yaml_number(imp.dt)
-    constants, signals, variables = CommentedMap(), CommentedMap(), CommentedMap()
     for name, v, pos in imp.constants:
         b.constant(name, v, pos=pos)
-        constants[name] = _yaml_number(v)
     for s in imp.signals.values():
         b.signal(s["name"], s["lo"], s["hi"], shape=s["shape"], pos=s["pos"])
-        rng = _flow([_yaml_number(s["lo"]), _yaml_number(s["hi"])])
-        signals[s["name"]] = _flow_map(shape=s["shape"], range=rng) if s["shape"] else rng
     for v, pos in imp.assumptions:
         b.assume(v.text, pos=pos)
     for name, ty, init, rng, pos in imp.variables:
         b.variable(name, ty, init, range=rng, pos=pos)
-        variables[name] = _flow_map(type=ty, init=init if isinstance(init, bool) else _yaml_number(init))
-        if rng is not None:
-            variables[name]["range"] = _flow([_yaml_number(rng[0]), _yaml_number(rng[1])])
     for name, pos in imp.clocks:
         b.clock(name, pos=pos)
     for name, params, body, pos in imp.functions:
         b.function(name, params, body.text, pos=pos)
-    automata = CommentedMap((a.name, _automaton(a, b)) for a in imp.autos)
+    for a in imp.autos:
+        ab = b.automaton(a.name, a.initial, pos=a.pos)
+        for l in a.locations:
+            ab.location(l.name, reward=l.reward.text, invariant=None if l.invariant is None else l.invariant.text,
+                        pos=l.pos, reward_pos=l.pos)
+        for e in a.edges:
+            ab.edge(e.source, e.target, when=e.guard.text, pos=e.pos, when_pos=e.guard_pos,
+                    do=[(f"{target} = {v.text}", pos) for target, v, pos in e.updates])
     combined = imp.combined_reward()
     if combined is not None:
         b.reward_expression(combined[0].text, pos=combined[1])
-    if constants:
-        doc["constants"] = constants
-    doc["signals"] = signals
-    sections = {"assume": CommentedSeq(Q(v.text) for v, _ in imp.assumptions), "variables": variables,
-                "clocks": _flow([c for c, _ in imp.clocks]),
-                "functions": CommentedMap((f"{name}({', '.join(params)})" if params else name, Q(body.text))
-                                          for name, params, body, _ in imp.functions)}
-    doc.update((k, v) for k, v in sections.items() if v)
-    doc["automata"] = automata
-    doc["reward"] = "sum" if combined is None else Q(combined[0].text)
-    return b.build(), doc
-
-
-def _automaton(a, b) -> CommentedMap:
-    """One automaton, declared to the builder ``b`` and as its YAML mapping."""
-    ab = b.automaton(a.name, a.initial, pos=a.pos)
-    locations, edges = CommentedMap(), CommentedSeq()
-    for l in a.locations:
-        ab.location(l.name, reward=l.reward.text, invariant=None if l.invariant is None else l.invariant.text,
-                    pos=l.pos, reward_pos=l.pos)
-        locations[l.name] = CommentedMap(reward=Q(l.reward.text))
-        if l.invariant is not None:
-            locations[l.name]["invariant"] = Q(l.invariant.text)
-    for e in a.edges:
-        updates = [(f"{target} = {v.text}", pos) for target, v, pos in e.updates]
-        ab.edge(e.source, e.target, when=e.guard.text, do=updates, pos=e.pos, when_pos=e.guard_pos)
-        edges.append(CommentedMap({"from": e.source, "to": e.target}))
-        if e.guard.const is not True:
-            edges[-1]["when"] = Q(e.guard.text)
-        if updates:
-            edges[-1]["do"] = CommentedSeq(Q(t) for t, _ in updates)
-    return CommentedMap(initial=a.initial, locations=locations, edges=edges)
+    return b.build(), b
 
 
 def _nondeterminism_notes(model: Model) -> list[str]:
-    """Warnings for edges UPPAAL could choose between (movemo takes the first)."""
-    from movemo.uppaal.overlap import overlapping_edges
+    """Warnings for edges UPPAAL could choose between (movemo takes the first): every pair
+    of guards leaving one location that Z3, on the verifier's encoding of an arbitrary
+    state within the declared ranges, cannot prove disjoint."""
+    import z3
 
+    from movemo.verify.encode import Encoder, StepTerms, q
+
+    enc = Encoder(model)
+    pre = enc.arbitrary_state()
+    st = StepTerms(1, enc.inputs(1), dict(pre.psig), pre, pre, {}, {})
+    facts = enc.well_formed(pre) + enc.environment(st.sig, st.prev) + [t >= 0 for t in pre.clocks.values()]
+    for v in enc.variables:
+        if v.range is not None:
+            facts += [pre.vars[v.name] >= q(v.range[0]), pre.vars[v.name] <= q(v.range[1])]
     out = []
-    for o in overlapping_edges(model):
-        a = model.automaton(o.automaton)
-        e1, e2 = a.edges[o.first], a.edges[o.second]
-        where = f"lines {e1.pos.line} and {e2.pos.line}" if e1.pos and e2.pos else "in file order"
-        if o.decided:
-            out.append(f"warning: {o.automaton}.{o.location}: the edges at {where} can both be enabled "
-                       f"({o.witness or 'for some state'}); UPPAAL picks either, movemo the first")
-        else:
-            out.append(f"warning: {o.automaton}.{o.location}: could not prove the edges at {where} exclusive "
-                       "(Z3 gave up); where both are enabled movemo takes the first, UPPAAL either")
+    for a in model.automata:
+        for loc in a.location_names:
+            edges = a.edges_from(loc)
+            for i, e1 in enumerate(edges):
+                for e2 in edges[i + 1:]:
+                    s = z3.Solver()
+                    s.set("timeout", OVERLAP_TIMEOUT_MS)
+                    s.add(*facts, enc.holds(e1.guard, st), *enc.take_side_facts(),
+                          enc.holds(e2.guard, st), *enc.take_side_facts())
+                    r = s.check()
+                    where = f"lines {e1.pos.line} and {e2.pos.line}" if e1.pos and e2.pos else "in file order"
+                    if r == z3.sat:
+                        out.append(f"warning: {a.name}.{loc}: the edges at {where} can both be enabled "
+                                   f"({_witness(s.model(), st, (e1.guard, e2.guard)) or 'for some state'}); "
+                                   "UPPAAL picks either, movemo the first")
+                    elif r != z3.unsat:
+                        out.append(f"warning: {a.name}.{loc}: could not prove the edges at {where} exclusive "
+                                   "(Z3 gave up); where both are enabled movemo takes the first, UPPAAL either")
     return out
 
 
-def _yaml_number(v: Fraction):
-    if v.denominator == 1:
-        return int(v)
-    f = float(v)
-    return f if Fraction(repr(f)) == v else f"{v.numerator} / {v.denominator}"
+def _witness(m, st, guards) -> str:
+    """The signal values (and previous values) the two guards read, in a Z3 model."""
+    import z3
 
+    r = ex.reads(*guards)
 
-def _to_yaml(doc: CommentedMap, file: str, notes: list[str]) -> str:
-    """The document of :func:`_build_model` as YAML text, the notes in its header comment."""
-    doc.yaml_set_start_comment("\n".join([f"Imported from UPPAAL: {file}"] + [f"note: {n}" for n in notes]))
-    out = StringIO()
-    y = YAML()
-    y.width = 4096
-    y.indent(mapping=2, sequence=4, offset=2)
-    y.dump(doc, out)
-    return out.getvalue()
+    def show(t) -> str:
+        v = m.eval(t, model_completion=True)
+        return v.as_decimal(6).rstrip("?") if z3.is_rational_value(v) or z3.is_algebraic_value(v) else str(v)
 
-
-def _flow(items) -> CommentedSeq:
-    s = CommentedSeq(items)
-    s.fa.set_flow_style()
-    return s
-
-
-def _flow_map(**kw) -> CommentedMap:
-    m = CommentedMap(kw)
-    m.fa.set_flow_style()
-    return m
+    return ", ".join(sorted([f"{k} = {show(st.sig[k])}" for k in r.signals]
+                            + [f"prev({k}) = {show(st.prev[k])}" for k in r.prev_signals]))
 
 
 def _widen_int_variables(imp) -> None:
@@ -1184,7 +1119,7 @@ def _imports_uppaal(xml_text, file, queries_text, queries_file, mapping, name) -
 
     root = parse_xml(xml_text, file)
     imp = _Importer(root, file, mapping or Mapping(), name).run()
-    model, doc = _build_model(imp)
+    model, builder = _build_model(imp)
     imp.notes += _nondeterminism_notes(model)
     queries: list[tuple[str, str, SourcePos]] = []
     qn = root.find("queries")
@@ -1205,7 +1140,7 @@ def _imports_uppaal(xml_text, file, queries_text, queries_file, mapping, name) -
     if imp.liveness:
         imp.notes.append(LIVENESS_NOTE.format(kinds=", ".join(imp.liveness)))
     props_text = "\n".join(lines)
-    yaml_text = _to_yaml(doc, imp.file, imp.notes)
+    yaml_text = builder.yaml_text("\n".join([f"Imported from UPPAAL: {imp.file}"] + [f"note: {n}" for n in imp.notes]))
     checked = loads_model(yaml_text, "<generated>")
     loads_properties(props_text, checked)
     return ImportResult(yaml_text, props_text, checked, list(imp.notes), len(queries))

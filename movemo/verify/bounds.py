@@ -28,6 +28,7 @@ is not tight is never reported as the value.
 from __future__ import annotations
 
 import dataclasses
+import math
 from fractions import Fraction
 from typing import Any
 
@@ -154,9 +155,9 @@ def _consts(t) -> list:
 
 
 def _result(prop: Property, verdict: Verdict, engine: str, budget: Budget, reason=None, trace=None,
-            value=None, attained=None, details=None) -> QueryResult:
+            value=None, attained=None, details=None, bracket=None) -> QueryResult:
     return QueryResult(prop.text, prop.line, verdict, engine, budget.elapsed(), reason, trace, prop.description,
-                       tuple((details or {}).items()), value, attained)
+                       tuple((details or {}).items()), value, attained, bracket=bracket)
 
 
 class _ModelError(Exception):
@@ -225,6 +226,11 @@ def _check_bound(model: Model, prop: Property, options: VerifyOptions, lemmas: L
                 best = (val, attained, depth)
         if best is None:
             if unknown is not None:
+                # no candidate at all: the set of steps may be empty (or every run a model error)
+                empty = _condition_reach(model, prop, options, lemmas, budget) if budget.left() > 0 else None
+                if empty is not None and empty.verdict == Verdict.UNREACHABLE:
+                    return _result(prop, Verdict.UNREACHABLE, f"{empty.engine} (E<> φ)", budget,
+                                   "φ holds at no reachable step: the bound of an empty set")
                 return _result(prop, Verdict.UNKNOWN, "optimize", budget, unknown)
             # φ held at no step explored: the set may be empty, or φ may first hold deeper
             empty = _condition_reach(model, prop, options, lemmas, budget)
@@ -303,12 +309,134 @@ def _from_runs(model: Model, prop: Property, options: VerifyOptions, lemmas: Lem
             break
         inputs = [st.signal_dict() for st in r.trace.steps]
         higher = simulate.exact_end_value(model, cond, objective, inputs)
-        if higher is None or higher <= val:
+        if higher is None:  # it goes higher through sqrt, exp, ...: an irrational value, bracketed
+            got = _run_bracket(model, prop, options, lemmas, budget, sign, objective, val, inputs)
+            if got is not None:
+                return got
+            break
+        if higher <= val:
             break
         found = (higher, inputs)
+    if found is not None:
+        simple = _simple_bound(model, prop, options, lemmas, budget, sign, objective, found)
+        if simple is not None:
+            return simple
+    # runs may go higher through sqrt, exp, ... (values simulate.extreme skips): bracket the highest
+    near = _inexact_extreme(model, cond, objective, 2 * options.depth, min(RUN_SECONDS, max(0.0, budget.left() / 4)),
+                            options.seed) if budget.left() > 0 else None
+    if near is not None and (found is None or near[0] > found[0]):
+        val, inputs = near
+        bracket = _run_bracket(model, prop, options, lemmas, budget, sign, objective, val - _tolerance(val), inputs)
+        if bracket is not None:
+            return bracket
     if found is None:
         return None
     return _unproved(prop, budget, sign, found[0] * sign, True, why)
+
+
+SIMPLE_WIDTHS = (Fraction(1, 10), Fraction(1, 100), Fraction(1, 10 ** 6))  # relative, above the value reached
+
+
+def _simple_bound(model, prop, options, lemmas, budget, sign, objective, found) -> QueryResult | None:
+    """Runs climb towards a supremum (``prev(a) / a`` → 3 as ``a`` → 0.15 from above) but each
+    counterexample of the last candidate is only a little higher. The simplest rational just
+    above the highest value reached (:func:`_simplest`, within :data:`SIMPLE_WIDTHS` of it,
+    the widest first: its candidate is the simplest) is tried as the bound: proved, it is the
+    answer where a replayed step attains it, a bracket where one comes within
+    :func:`_tolerance` (:func:`_tighten`); proved but not tight, or violated, the next width
+    is tried (from the value the counterexample reaches)."""
+    from movemo.verify import simulate
+
+    cond, e = prop.body, prop.target
+    val, _inputs = found
+    for width in SIMPLE_WIDTHS:
+        if budget.left() <= 0:
+            return None
+        top = val + width * max(abs(val), Fraction(1))
+        c = _simplest(val, top)
+        if c == val:  # (the value reached was the candidate already: the simplest above it)
+            c = _simplest(val + (top - val) / 1000, top)
+        bound = _imply(cond, _cmp("<=" if sign > 0 else ">=", e, c * sign))
+        r = _decide(model, Property("A[]", bound, f"A[] {to_text(bound)}"), options, lemmas,
+                    budget.capped(budget.left() / 3))
+        if r.verdict == Verdict.PROVED:
+            out = _tighten(model, prop, options, lemmas, budget, None, sign, c * sign, True, options.depth,
+                           f"simulation + {r.engine}")
+            if out.verdict in (Verdict.PROVED, Verdict.UNREACHABLE) or out.model_error is not None:
+                return out
+            continue  # a bound, not tight: a narrower width from the same value
+        if r.verdict != Verdict.VIOLATED or r.trace is None:
+            return None
+        higher = simulate.exact_end_value(model, cond, objective, [st.signal_dict() for st in r.trace.steps])
+        if higher is None:
+            return None
+        val = max(val, higher)
+    return None
+
+
+def _simplest(lo: Fraction, hi: Fraction) -> Fraction:
+    """The rational of least denominator in ``[lo, hi]`` (``lo <= hi``; the Stern-Brocot
+    walk, by continued fractions)."""
+    fl = lo.numerator // lo.denominator
+    if Fraction(fl) == lo:
+        return lo
+    if fl + 1 <= hi:
+        return Fraction(fl + 1)
+    # lo and hi share the integer part fl: recurse on the reciprocals of the fractional parts
+    return fl + 1 / _simplest(1 / (hi - fl), 1 / (lo - fl))
+
+
+def _inexact_extreme(model, cond, objective, max_depth, seconds, seed) -> tuple[Fraction, list[dict]] | None:
+    """The largest value of the objective that runs of the exact semantics reach, where it
+    depends on ``sqrt``, ``exp``, ... (the 60-digit rational, not a value: only
+    :func:`_run_bracket` uses it, to bracket it). :func:`movemo.verify.simulate.extreme`
+    keeps exact values only."""
+    import random
+    import time
+
+    from movemo.verify import simulate, witness
+
+    t_end = time.monotonic() + seconds
+    pools = simulate.input_pools(model, cond, time.monotonic() + seconds * 0.3)
+    best: tuple[Fraction, list[dict]] | None = None
+    for inputs, it in simulate._runs(model, pools, max_depth, t_end, random.Random(seed)):
+        try:
+            v = it.evaluate(objective) if it.evaluate(cond) else None
+        except witness.UNDEFINED:
+            continue
+        if isinstance(v, (int, Fraction)) and not isinstance(v, bool) and (best is None or v > best[0]):
+            best = (Fraction(v), [dict(x) for x in inputs])
+    return best
+
+
+def _run_bracket(model, prop, options, lemmas, budget, sign, objective, val, inputs) -> QueryResult | None:
+    """A run (``inputs``, replayed: its last step has the objective above ``val``) reaches a
+    value that depends on ``sqrt``, ``exp``, ... (no exact rational): bracket it. The bound
+    ``v`` just above the run's value (by :func:`_tolerance`) is proved for every step,
+    and a witness replayed from the same inputs reaches the lower end: ``proved`` with
+    ``bracket`` (:func:`_bracket`'s meaning). None where either fails or the bracket is
+    wider than the tolerance."""
+    from movemo.verify import simulate
+
+    cond, e = prop.body, prop.target
+    approx = simulate._end_value(model, cond, objective, inputs)
+    if approx is None or budget.left() <= 0:
+        return None
+    top = approx + _tolerance(approx)
+    bound = _imply(cond, _cmp("<=" if sign > 0 else ">=", e, top * sign))
+    r = _decide(model, Property("A[]", bound, f"A[] {to_text(bound)}"), options, lemmas,
+                budget.capped(budget.left() / 2))
+    if r.verdict != Verdict.PROVED:
+        return None
+    a = min(_reached(model, cond, objective, inputs, val), top)
+    if top - a > 2 * _tolerance(top):
+        return None
+    goal = _and(cond, _cmp(">=" if sign > 0 else "<=", e, a * sign))
+    w = witness.replay(model, goal, "E<>", inputs)
+    if not w.ok:
+        return None  # (the run reaches a, by the exact semantics; a witness check that disagrees: no answer)
+    trace = witness.to_trace(model, f"E<> {to_text(goal)}", w.steps)
+    return _bracketed(prop, budget, f"simulation + {r.engine} (bracket)", sign, top * sign, a * sign, trace)
 
 
 def _interval_top(model: Model, objective: Expr) -> Fraction | None:
@@ -360,14 +488,121 @@ def _tighten(model, prop, options, lemmas, budget, ex, sign, v, attained, depth,
         if w.verdict == Verdict.REACHABLE:
             return _result(prop, Verdict.PROVED, f"optimize + {engine}", budget, trace=w.trace, value=v,
                            attained=True)
+        closer = _closer(model, prop, options, lemmas, budget, sign, v, engine, w.verdict == Verdict.UNREACHABLE)
+        if closer is not None:
+            return closer
         return _result(prop, Verdict.UNKNOWN, "optimize", budget,
                        f"{word} {'<=' if sign > 0 else '>='} {_fmt(v)} proved; no replayed step attains it "
                        f"({w.reason or w.verdict.value})")
     if ex.tight(depth, v * sign, budget):
         return _result(prop, Verdict.PROVED, f"optimize + {engine}", budget, value=v, attained=False,
                        details={"tight": f"approached at step {depth}, never reached"})
+    closer = _closer(model, prop, options, lemmas, budget, sign, v, engine, True)
+    if closer is not None:
+        return closer
     return _result(prop, Verdict.UNKNOWN, "optimize", budget,
                    f"{word} {'<' if sign > 0 else '>'} {_fmt(v)} proved, but not shown tight")
+
+
+BRACKET_REL = Fraction(1, 10 ** 9)  # a bracket this narrow (relative; or 1 ulp of float64) is an answer
+MPMATH_MARGIN = Fraction(1, 10 ** 40)  # relative: far beyond the error of the exact semantics' 60-digit values
+
+
+def _closer(model, prop, options, lemmas, budget, sign, v, engine, empty_possible) -> QueryResult | None:
+    """``v`` bounds every step (proved) but no step was shown to reach it: the set of steps
+    may be empty (``E<> φ`` unreachable: the answer is ``unreachable``, as for a φ that
+    never holds), or the value is irrational (``sqrt(7)``) or approached but not reached
+    (a supremum of an open set), where a replayed step within :func:`_tolerance` of ``v``
+    makes it a bracket (:func:`_bracket`). None when neither is shown."""
+    if empty_possible and budget.left() > 0:
+        empty = _condition_reach(model, prop, options, lemmas, budget)
+        if empty.verdict == Verdict.UNREACHABLE:
+            return _result(prop, Verdict.UNREACHABLE, f"{empty.engine} (E<> φ)", budget,
+                           "φ holds at no reachable step: the bound of an empty set")
+    if budget.left() <= 0:
+        return None
+    return _bracket(model, prop, options, lemmas, budget, sign, v, engine)
+
+
+def _tolerance(v: Fraction) -> Fraction:
+    """How far below a proved ``sup`` (above an ``inf``) a reached value may be for the two
+    to be an answer: half of :data:`BRACKET_REL` of ``v``, or one float64 ulp where that is
+    more (rounded outward to float64, the bracket stays within :data:`BRACKET_REL`, or 3 ulps)."""
+    f = float(v)
+    ulp = Fraction(math.ulp(f)) if math.isfinite(f) else Fraction(0)
+    return max(abs(v) * BRACKET_REL / 2, ulp)  # (half: the ends are then rounded outward to float64)
+
+
+def _bracket(model, prop, options, lemmas, budget, sign, v, engine) -> QueryResult | None:
+    """``v`` is proved for every step; a witness of ``E<> φ && e >= v - tolerance`` (``<=
+    v + tolerance`` for inf), replayed by the reference semantics like every trace, reaches
+    a value ``a`` near it: the value lies between ``a`` and ``v`` (``proved`` with
+    ``bracket``, no ``value``: neither end is claimed to be it). ``a`` is the exact value at
+    the witness' last step where it is rational; where it depends on ``sqrt``, ``exp``, ...
+    (60-digit rationals in the exact semantics) the lower of two precisions' values less a
+    margin, never below what the witness checked. Both ends are then rounded outward to
+    float64 numbers (:func:`_bracketed`)."""
+    near = v - sign * _tolerance(v)
+    goal = _and(prop.body, _cmp(">=" if sign > 0 else "<=", prop.target, near))
+    w = _decide(model, Property("E<>", goal, f"E<> {to_text(goal)}"), options, lemmas, budget)
+    if w.verdict != Verdict.REACHABLE or w.trace is None:
+        return None
+    objective = prop.target if sign > 0 else Unary("-", prop.target, ty=prop.target.ty)
+    a = _reached(model, prop.body, objective, [st.signal_dict() for st in w.trace.steps], near * sign)
+    a = min(a, v * sign) * sign  # the witness reaches a; nothing goes beyond v (proved)
+    return _bracketed(prop, budget, f"optimize + {engine} (bracket)", sign, v, a, w.trace)
+
+
+def _bracketed(prop, budget, engine, sign, proved: Fraction, reached: Fraction, trace) -> QueryResult:
+    """The bracket result: ``proved`` bounds every step, ``trace`` reaches ``reached``; both
+    ends rounded outward to float64 numbers (so the JSON numbers are the exact ends, and
+    the bracket still holds the value), where they are in float64's range."""
+    word = "sup" if sign > 0 else "inf"
+    lo, hi = (_to_float(reached, -1), _to_float(proved, 1)) if sign > 0 else \
+        (_to_float(proved, -1), _to_float(reached, 1))
+    bound, reach = (f"{float(hi)!r}", f"{float(lo)!r} or more") if sign > 0 else \
+        (f"{float(lo)!r}", f"{float(hi)!r} or less")
+    return _result(prop, Verdict.PROVED, engine, budget, trace=trace, bracket=(lo, hi),
+                   reason=f"{word} in [{float(lo)!r}, {float(hi)!r}]: {bound} bounds every step, the trace "
+                          f"reaches {reach}")
+
+
+def _to_float(v: Fraction, direction: int) -> Fraction:
+    """The float64 number nearest ``v`` on the side ``direction`` (-1 below, 1 above), as
+    a Fraction; ``v`` itself beyond float64's range."""
+    try:
+        f = float(v)
+    except OverflowError:
+        return v
+    if not math.isfinite(f):
+        return v
+    if (Fraction(f) - v) * direction < 0:
+        f = math.nextafter(f, math.inf * direction)
+    return Fraction(f)
+
+
+def _reached(model, cond, objective, inputs, floor: Fraction) -> Fraction:
+    """The objective at the end of ``inputs`` (a replayed witness of ``objective >= floor``),
+    as a value known not to be above the real one, and at least ``floor``."""
+    from movemo.semantics import ExactOps
+    from movemo.verify import simulate
+
+    exact = simulate.exact_end_value(model, cond, objective, inputs)
+    if exact is not None:
+        return max(exact, floor)
+    digits = ExactOps.DIGITS
+    values: list[Fraction] = []
+    for extra in (0, 30):
+        ExactOps.DIGITS = digits + extra
+        try:
+            got = simulate._end_value(model, cond, objective, inputs)
+        finally:
+            ExactOps.DIGITS = digits
+        if got is None:
+            return floor
+        values.append(got)
+    low = min(values) - abs(values[0] - values[1]) - abs(values[0]) * MPMATH_MARGIN
+    return max(low, floor)
 
 
 def _fmt(v: Fraction) -> str:

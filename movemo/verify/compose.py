@@ -33,10 +33,21 @@ rewards at any reachable step lies in the product of the ranges; a body true on 
 whole product (exact rational interval arithmetic, every operation over-approximated)
 is true at every reachable step. A composition can only answer ``proved`` or
 ``unreachable``; it never produces a trace and never says ``violated``.
+
+**float64** (``--semantics float64``): the same steps over the monitor's numbers. The
+lemmas are then Houdini's float64 ones (proved in ``Encoder(float64=True)``); signal
+ranges and every constant a fact compares with are widened to hold both the decimal and
+its float64 value (a fact proved either way stays true); each location's reward range is
+the exact value's interval of :func:`movemo.verify.float_error.error_bound` widened by its
+rounding bound, so it holds the float64 reward; the body's two sides are bounded the same
+way over those ranges (the combined reward as the monitor sums it), and float64
+comparisons are exact, so a side's interval deciding a comparison decides it for the
+monitor. No Z3 tightening (its step encoding is the reals').
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -151,15 +162,27 @@ def _state_ranges(lemmas: Lemmas) -> dict[str, Range]:
     return out
 
 
-def _location_boxes(model: Model, lemmas: Lemmas, names: Iterable[str]) -> dict[tuple[str, str], _Box]:
+def _both(r: Range) -> Range:
+    """``r`` widened to hold the float64 value of each end as well (float64 mode)."""
+    lo, hi = r
+    return (None if lo is None else min(lo, Fraction(float(lo))), None if hi is None else max(hi, Fraction(float(hi))))
+
+
+def _location_boxes(model: Model, lemmas: Lemmas, names: Iterable[str], float64: bool = False
+                    ) -> dict[tuple[str, str], _Box]:
     want = set(names)
     state = _state_ranges(lemmas)
     facts: dict[tuple[str, str], list] = {}
     for i in lemmas.keep:
         c = lemmas.candidates[i]
         if c.kind == "locfact" and c.automaton in want and c.atom is not None and c.location is not None:
-            facts.setdefault((c.automaton, c.location), []).extend(_atom_facts(c.atom, c.polarity))
-    declared = {el.key: (el.lo, el.hi) for el in model.signal_elements}
+            found = _atom_facts(c.atom, c.polarity)
+            facts.setdefault((c.automaton, c.location), []).extend(
+                [(k, n, _both(r)) for k, n, r in found] if float64 else found)
+    declared: dict[str, Range] = {el.key: (el.lo, el.hi) for el in model.signal_elements}
+    if float64:
+        declared = {k: _both(r) for k, r in declared.items()}
+        state = {k: _both(r) for k, r in state.items()}
     out = {}
     for n in want:
         for loc in model.automaton(n).locations:
@@ -181,10 +204,11 @@ def automaton_ranges(model: Model, lemmas: Lemmas, names: Iterable[str] | None =
     return location_ranges(model, lemmas, names)[0]
 
 
-def location_ranges(model: Model, lemmas: Lemmas, names: Iterable[str] | None = None
+def location_ranges(model: Model, lemmas: Lemmas, names: Iterable[str] | None = None, float64: bool = False
                     ) -> tuple[dict[str, Range], dict[str, dict[str, Range]]]:
     """``(per automaton, per automaton and location)`` reward ranges; a location the lemmas
-    exclude (its box is empty: no reachable step is in it) is not in the second."""
+    exclude (its box is empty: no reachable step is in it) is not in the second.
+    ``float64``: ranges of the monitor's float64 rewards (module docstring)."""
     from movemo.verify.invariants import _Interval
 
     wanted = set(model.reward_order if names is None else names)
@@ -196,7 +220,7 @@ def location_ranges(model: Model, lemmas: Lemmas, names: Iterable[str] | None = 
             for m in reads(loc.reward).rewards - wanted:
                 wanted.add(m)
                 todo.add(m)
-    boxes = _location_boxes(model, lemmas, wanted)
+    boxes = _location_boxes(model, lemmas, wanted, float64)
     out: dict[str, Range] = {}
     per_loc: dict[str, dict[str, Range]] = {}
 
@@ -226,13 +250,106 @@ def location_ranges(model: Model, lemmas: Lemmas, names: Iterable[str] | None = 
                 continue
             w.box = box
             try:
-                r = w.walk(loc.reward)
+                r = _float_range(model, box, out, loc.reward) if float64 else w.walk(loc.reward)
             except (ArithmeticError, ValueError, TypeError, KeyError, StopIteration):  # an interval it cannot form
                 r = (None, None)
             per_loc[n][loc.name] = r
             acc = r if acc is None else _join(acc, r)
         out[n] = acc if acc is not None else (None, None)
     return out, per_loc
+
+
+def _float_range(model: Model, box: _Box, rewards: Mapping[str, Range], e: Expr) -> Range:
+    """Where the float64 value of ``e`` lies, for signals in ``box`` (``prev``: the declared
+    range), variables and clocks in ``box`` and automaton rewards in ``rewards``."""
+    return _FloatInterval(model, box, rewards).walk(e)
+
+
+def _fl(v: Bound) -> Bound:
+    """The float64 nearest to ``v`` (Python rounds a Fraction correctly); None past the range."""
+    if v is None:
+        return None
+    try:
+        return Fraction(float(v))
+    except OverflowError:
+        return None
+
+
+def _rounded(r: Range) -> Range:
+    return (_fl(r[0]), _fl(r[1]))
+
+
+def _float_interval_class():
+    from movemo.verify.float_error import LIBM_ULPS, _widen
+    from movemo.verify.invariants import _Interval, _mul
+
+    class FloatInterval(_Interval):
+        """:class:`~movemo.verify.invariants._Interval` over the monitor's float64 numbers.
+
+        Round to nearest is monotone, so the float64 results of ``+ - * /`` on operands in
+        float intervals lie between the rounded ends of the exact result's interval; ``x ** n``
+        is rounded after each multiplication (the reference semantics multiplies left to
+        right); libm results are widened by far more than their few ulps (``_widen``);
+        ``abs``, ``min``, ``max``, negation and ``ite`` (both branches) add no rounding.
+        """
+
+        def __init__(self, model: Model, box: _Box, rewards: Mapping[str, Range]):
+            super().__init__(model, dict(box.names))
+            self.box, self.rewards = box, rewards
+            self.declared = {el.key: _both((el.lo, el.hi)) for el in model.signal_elements}
+
+        def walk_Num(self, n):
+            v = _fl(n.value)
+            return (v, v)
+
+        def walk_Signal(self, n):
+            d = self.declared[n.key]
+            return d if n.prev else _meet(d, self.box.signals.get(n.key, (None, None)))
+
+        def walk_AutoReward(self, n):
+            return self.rewards.get(n.automaton, (None, None))
+
+        def walk_TotalReward(self, n):
+            return self.walk(self.model.reward)
+
+        def walk_Binary(self, n):
+            r = super().walk_Binary(n)
+            return _rounded(r) if n.op in ("+", "-", "*", "/") else r
+
+        def walk_Pow(self, n):
+            x = self.walk(n.base)
+            if n.exponent == 0:
+                return (Fraction(1), Fraction(1))
+            acc = x
+            for _ in range(n.exponent - 1):
+                acc = _rounded(_mul(acc, x))
+            return acc
+
+        def walk_Call(self, n):
+            if n.fn in ("abs", "min", "max"):
+                return super().walk_Call(n)
+            lo, hi = self.walk(n.args[0])
+            one = 1 + LIBM_ULPS["cos"] * Fraction(1, 2 ** 52)
+            if n.fn in ("cos", "sin"):
+                return (-one, one)
+            if n.fn == "tanh":
+                return (-one if lo is None else _widen(math.tanh(lo), False),
+                        one if hi is None else _widen(math.tanh(hi), True))
+            if n.fn == "exp":
+                if hi is not None and hi > 709:
+                    hi = None  # (float64 exp overflows near 709.78)
+                return (Fraction(0) if lo is None or lo < -700 else max(Fraction(0), _widen(math.exp(lo), False)),
+                        None if hi is None else _widen(math.exp(hi), True))
+            if n.fn == "sqrt":  # a negative argument is a model error: no reward is computed there
+                lo = Fraction(0) if lo is None or lo < 0 else lo
+                return (max(Fraction(0), _widen(math.sqrt(lo), False)),
+                        None if hi is None or hi < 0 else _widen(math.sqrt(hi), True))
+            return (None, None)
+
+    return FloatInterval
+
+
+_FloatInterval = _float_interval_class()
 
 
 def _join(a: Range, b: Range) -> Range:
@@ -270,8 +387,11 @@ def _tighten(model: Model, lemmas: Lemmas, name: str, rng: Range, end: float) ->
 
 
 # -- 2. the combination --------------------------------------------------------------------
-def _value_range(model: Model, ranges: Mapping[str, Range], e: Expr) -> Range:
+def _value_range(model: Model, ranges: Mapping[str, Range], e: Expr, float64: bool = False) -> Range:
     from movemo.verify.invariants import _Interval
+
+    if float64:  # the combined reward as the monitor sums it
+        return _FloatInterval(model, _Box({}, {}), ranges).walk(e)
 
     class Rewards(_Interval):
         def walk_AutoReward(self, n):
@@ -283,36 +403,37 @@ def _value_range(model: Model, ranges: Mapping[str, Range], e: Expr) -> Range:
     return Rewards(model, {}).walk(e)
 
 
-def decide(model: Model, body: Expr, ranges: Mapping[str, Range], at: Mapping[str, str] | None = None
-           ) -> bool | None:
+def decide(model: Model, body: Expr, ranges: Mapping[str, Range], at: Mapping[str, str] | None = None,
+           float64: bool = False) -> bool | None:
     """``body`` at every point of the product of ``ranges`` (with the automata of ``at`` in those
     locations): True (everywhere), False (nowhere) or None (undecided, or a node this fragment
-    does not cover)."""
+    does not cover). ``float64``: evaluated as the monitor does (module docstring)."""
     if any(lo is not None and hi is not None and lo > hi for lo, hi in ranges.values()):
         return None  # an empty range (no reachable step?): decide nothing from it
     try:
-        return _truth(model, body, ranges, at or {})
+        return _truth(model, body, ranges, at or {}, float64)
     except (ArithmeticError, ValueError, TypeError, KeyError, StopIteration):
         return None
 
 
-def _truth(model: Model, e: Expr, ranges: Mapping[str, Range], at: Mapping[str, str]) -> bool | None:
+def _truth(model: Model, e: Expr, ranges: Mapping[str, Range], at: Mapping[str, str], float64: bool = False
+           ) -> bool | None:
     if isinstance(e, BoolLit):
         return e.value
     if isinstance(e, At):
         return None if e.automaton not in at else at[e.automaton] == e.location
     if isinstance(e, Unary) and e.op == "!":
-        t = _truth(model, e.arg, ranges, at)
+        t = _truth(model, e.arg, ranges, at, float64)
         return None if t is None else not t
     if isinstance(e, Binary) and e.op in ("&&", "||", "=>"):
-        a, b = _truth(model, e.left, ranges, at), _truth(model, e.right, ranges, at)
+        a, b = _truth(model, e.left, ranges, at, float64), _truth(model, e.right, ranges, at, float64)
         if e.op == "=>":
             a = None if a is None else not a
         if e.op == "&&":
             return False if False in (a, b) else (True if a is True and b is True else None)
         return True if True in (a, b) else (False if a is False and b is False else None)
     if isinstance(e, Binary) and e.op in _NEGATE:
-        x, y = _value_range(model, ranges, e.left), _value_range(model, ranges, e.right)
+        x, y = _value_range(model, ranges, e.left, float64), _value_range(model, ranges, e.right, float64)
         return _compare(e.op, x, y)
     return None
 
@@ -340,18 +461,20 @@ def _compare(op: str, x: Range, y: Range) -> bool | None:
 
 
 # -- 3. the query --------------------------------------------------------------------------
-def check_composed(model: Model, prop: Property, lemmas: Lemmas, budget: Budget) -> QueryResult | None:
-    """``proved`` / ``unreachable`` from composed reward ranges, or None (run the monolithic query)."""
-    if not ENABLED or not applies(model, prop):
+def check_composed(model: Model, prop: Property, lemmas: Lemmas, budget: Budget, float64: bool = False
+                   ) -> QueryResult | None:
+    """``proved`` / ``unreachable`` from composed reward ranges, or None (run the monolithic query).
+    ``float64``: for the float64 monitor, from ``lemmas`` proved in float64 (module docstring)."""
+    if not ENABLED or not applies(model, prop) or lemmas.semantics != ("float64" if float64 else "reals"):
         return None
     r = reads(prop.body)
     names = set(r.rewards) | (set(reads(model.reward).rewards) if r.total else set())
-    ranges, per_loc = location_ranges(model, lemmas, names | set(r.locations))
+    ranges, per_loc = location_ranges(model, lemmas, names | set(r.locations), float64)
     if r.locations:
-        return _by_location(model, prop, budget, ranges, per_loc, sorted(r.locations), names)
-    verdict = _verdict(prop, decide(model, prop.body, ranges))
-    how = "intervals"
-    if verdict is None and prop.kind == "A[]":
+        return _by_location(model, prop, budget, ranges, per_loc, sorted(r.locations), names, float64)
+    verdict = _verdict(prop, decide(model, prop.body, ranges, float64=float64))
+    how = "float64 intervals" if float64 else "intervals"
+    if verdict is None and prop.kind == "A[]" and not float64:
         end = time.monotonic() + min(SOLVER_SECONDS, SOLVER_SHARE * max(0.0, budget.left()))
         # the widest ranges first: they are the likeliest to be loose
         for n in sorted(names, key=lambda n: _width(ranges.get(n, (None, None))), reverse=True):
@@ -376,7 +499,8 @@ def _composed(prop: Property, verdict: Verdict, budget: Budget, how: str, shown:
 
 
 def _by_location(model: Model, prop: Property, budget: Budget, ranges: dict[str, Range],
-                 per_loc: dict[str, dict[str, Range]], automata: list[str], names: set[str]) -> QueryResult | None:
+                 per_loc: dict[str, dict[str, Range]], automata: list[str], names: set[str], float64: bool = False
+                 ) -> QueryResult | None:
     """A body that reads locations: one case per combination of the (reachable) locations of
     ``automata``, each with those automata's rewards in their location's range; the verdict
     needs every case (each reachable step is in one of them)."""
@@ -387,7 +511,7 @@ def _by_location(model: Model, prop: Property, budget: Budget, ranges: dict[str,
     for combo in itertools.product(*choices):
         at = dict(zip(automata, combo))
         case = {**ranges, **{a: per_loc[a][loc] for a, loc in at.items() if a in names}}
-        verdict = _verdict(prop, decide(model, prop.body, case, at))
+        verdict = _verdict(prop, decide(model, prop.body, case, at, float64))
         if verdict is None:
             return None
     if verdict is None:  # an automaton with no reachable location: decide nothing

@@ -66,6 +66,7 @@ from movemo.lang import expr as ex
 from movemo.lang.expr import BOOL, INT, At, AutoReward, Binary, BoolLit, Call, Clock, Expr, ExprWalker, Ite, Num, Pow
 from movemo.lang.model import Model
 from movemo.step import AdvanceClocks, Combined, RewardOf, Rewards, StepWalker, Switch
+from movemo.trace import Step
 from movemo.verify import transcend
 from movemo.verify.cone import Cone, cone_of, total_in_cone
 
@@ -236,15 +237,8 @@ class StepTerms:
     approximated: bool = False                # a transcendental or nonlinear term was abstracted
 
 
-@dataclass(frozen=True)
-class ReadStep:
-    k: int
-    signals: dict[str, Any]
-    locations: dict[str, str]
-    variables: dict[str, Any]
-    clocks: dict[str, Any]
-    rewards: dict[str, Any]
-    fired: dict[str, int | None]
+#: a step read back from a Z3 model is the one step record of :mod:`movemo.trace`
+ReadStep = Step
 
 
 @dataclass
@@ -499,9 +493,8 @@ class Encoder:
     def inputs(self, k: int) -> dict[str, Any]:
         """Signal symbols of step k (flat keys)."""
         out = {el.key: z3.Real(self._name(f"{el.key}@{k}")) for el in self.elements}
-        if self.float64:  # (the environment keeps them there)
-            for el in self.elements:
-                self.note_interval(out[el.key], *self.signal_range(el))
+        for el in self.elements:  # (the environment keeps them there; reals: for _closed_bound)
+            self.note_interval(out[el.key], *self.signal_range(el))
         return out
 
     def initial_state(self) -> StateVars:
@@ -747,12 +740,32 @@ class Encoder:
             bound = transcend.constant_bound(fn, y, value_of(c))
             if bound is not None:
                 facts.append(bound)
+        closed = self._closed_bound(fn, a, y)
+        if closed is not None:
+            facts.append(closed)
         if fn in transcend.MONOTONE:
             for a2, y2 in self._trans_args.get(fn, []):
                 facts.append(transcend.monotone(a, y, a2, y2))
         self._trans_args.setdefault(fn, []).append((a, y))
         st.constraints.extend(facts)
         return y
+
+    def _closed_bound(self, fn: str, a, y):
+        """``fn(a)`` for an argument whose interval is known (a closed expression such as
+        ``sqrt(1e-9) + 1e-9``, or one over this step's signals, which the environment keeps
+        in their ranges: ``exp(s)`` <= ``exp(hi)``), for a monotone ``fn`` or a point: the
+        values at the ends to 40 digits, rounded outward, as a fact and as ``y``'s interval
+        (so an expression over it is bounded too). None where there is none to give."""
+        iv = None if self.float64 else self.interval(a)  # (float64: intervals from lemmas too)
+        if iv is None or not (fn in transcend.MONOTONE or iv[0] == iv[1]):
+            return None
+        if (fn == "sqrt" and iv[0] < 0) or (fn == "exp" and iv[1] > transcend.EXP_PIN_MAX):
+            return None
+        ends = sorted(transcend._mp(fn, v)[0] for v in iv)
+        eps = max(Fraction(1), abs(ends[0]), abs(ends[-1])) * Fraction(1, 10 ** 40)
+        lo, hi = ends[0] - eps, ends[-1] + eps
+        self.note_interval(y, lo, hi)
+        return z3.And(y >= q(lo), y <= q(hi))
 
     # -- one step ---------------------------------------------------------------------
     def environment(self, sig, prev, divisions: list | None = None,

@@ -26,6 +26,12 @@ reported only once the float reference semantics shows it on float64 inputs
 ``unknown`` (and once when BMC gets slow) the simulation of
 :mod:`movemo.verify.simulate` looks for a real run that meets the goal: it finds deep
 violations that BMC times out on, and can never prove anything.
+
+Where k = 0 fails on a cone that left assumptions out, it is tried once more with every
+assumption (an environment no input meets has no run). BMC looks at defined runs only
+(a division by zero ends a run of the reference semantics): a cone in which no run has
+a defined first step, and a query that ends without a verdict from the defined runs,
+get SPEC 6's model error with the run that reaches it (replayed) instead of ``unknown``.
 """
 
 from __future__ import annotations
@@ -762,6 +768,99 @@ def _bmc_next(search: _Search, bmc: _BMC, use_sim: bool) -> QueryResult | None:
     return None
 
 
+ENVIRONMENT_TRY = 1.5  # [s] at most, for k = 0 on the cone with every assumption (see _kind0_environment)
+MODEL_ERROR_TRY = 1.5  # [s] at most, for the search of an undefined step before ``unknown``
+
+
+def _kind0_environment(search: _Search) -> bool:
+    """k-induction with k = 0 again, on the cone with every assumption, where the cone
+    left some out and k = 0 failed on it.
+
+    The cone keeps only the assumptions about its own signals; an environment that no
+    input meets (``tanh(x) < -4.9``) or one that bounds a signal the query reads only
+    through another is then lost, and ``E<> c >= 100`` of a model with no run at all
+    searched BMC for its whole budget. A proof on the larger cone is a proof."""
+    if search.full_environment or not search.model.assumptions or search.budget.left() <= 0:
+        return False
+    wide = with_environment(search.model, search.enc.cone)
+    if wide == search.enc.cone:
+        return False
+    full = _Search(search.model, search.prop, search.options, search.lemmas,
+                   search.budget.capped(min(ENVIRONMENT_TRY, search.budget.left() / 4)), full_environment=True)
+    full.full_budget = full.budget
+    if _kind0(full):
+        search.details["environment"] = "every assumption"
+        return True
+    return False
+
+
+NO_RUN_KIND = 4      # k-induction up to this k where no run is defined ...
+NO_RUN_KIND_TRY = 3.0  # [s] ... for at most this long
+
+
+def _kind_without_runs(search: _Search) -> bool:
+    """k-induction alone, for a cone in which no run has a defined first step.
+
+    Every BMC depth is then excluded (BMC looks at defined runs only, and there are
+    none), so ``kind(k)`` is a proof as usual; a query it proves keeps the verdict it
+    had before the model error was searched for (over the defined runs, of which there
+    are none), as the queries of a model that divides by zero on some runs do."""
+    search.bmc_depth_done = search.options.depth
+    outer = search.budget
+    search.budget = outer.capped(min(NO_RUN_KIND_TRY, outer.left() / 2))
+    try:
+        kind = _KInduction(search)
+        kind.advance()  # k = 0 was tried: assume the invariant at step 1
+        while kind.alive and kind.k < NO_RUN_KIND and search.budget.left() > 0:
+            if kind.step():
+                search.details["k"] = kind.k
+                return True
+        return False
+    finally:
+        search.budget = outer
+
+
+def _model_error_search(search: _Search, seconds: float, max_depth: int | None = None) -> QueryResult | None:
+    """A run of the cone whose last step is undefined (a division by zero, ``sqrt`` of a
+    negative number), shortest first up to the BMC depth: SPEC 6's model error, the
+    query's answer (exit status 2, with the run).
+
+    BMC only ever looks at defined runs (the reference semantics stops at an undefined
+    step), so on a model that divides by zero at step 1 of every run it finds nothing
+    at any depth, and the query used to end ``unknown (no violation up to depth 15)``.
+    The run is kept only if the exact reference semantics reaches the error on it.
+    ``max_depth``: search only this deep (default: as deep as BMC got), and answer only
+    where no run of that length is defined: otherwise the query gets its verdict from
+    the defined runs first (``tests/verify/test_regressions_issue11.py``), and the error
+    only where that verdict would be ``unknown``."""
+    if seconds <= 0.01:
+        return None
+    budget = search.full_budget.capped(seconds)
+    enc = search.encoder(search.enc.cone, tag="err")
+    solver = search.solver()
+    u = enc.unroll(0)
+    for _ in range(max_depth or max(1, search.bmc_depth_done)):
+        if budget.left() <= 0:
+            return None
+        st = enc.extend(u)
+        solver.add(st.constraints)
+        solver.add(st.environment)
+        undefined = [d.condition for d in st.divisions if d.undefined]
+        if not undefined:
+            continue
+        goal = z3.Or(*undefined)
+        if max_depth is not None and _check(solver, budget, *[z3.Not(c) for c in undefined]) != z3.unsat:
+            return None  # a defined run of this length exists (or may): BMC looks at those first
+        if _check(solver, budget, goal) == z3.sat:
+            m = _rational_model(solver, u.steps, solver.model(), goal, budget) or solver.model()
+            inputs = witness.complete_inputs(search.model, [dict(r.signals) for r in u.read(m)])
+            n = witness.first_error(search.model, inputs)
+            if n is not None:
+                return _model_error(search, inputs[:n], n)
+        solver.add([z3.Not(c) for c in undefined])
+    return None
+
+
 def check_property(model: Model, prop: Property, options: VerifyOptions, lemmas: Lemmas,
                    budget: Budget | None = None) -> QueryResult:
     """Answer one query with the strongest honest verdict the engines reach in time.
@@ -803,6 +902,12 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
         bmc = probed
     if use_kind and _kind0(search):
         return _proved(search, "k-induction")
+    if use_kind and _kind0_environment(search):
+        return _proved(search, "k-induction")
+    if use_bmc and not search.float64:  # every run of the cone is undefined at step 1: BMC has nothing to find
+        found = _model_error_search(search, min(budget.left(), MODEL_ERROR_TRY / 3), max_depth=1)
+        if found is not None:
+            return _proved(search, "k-induction") if use_kind and _kind_without_runs(search) else found
     # k-induction with k >= 1 is built on its first use (most witnesses are found first)
     want_kind = use_kind and search.unknown_reason is None
     kind = None
@@ -837,6 +942,10 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
             return found
     if use_pdr and search.budget.left() > 0 and _pdr(search):
         return _proved(search, "pdr")
+    if use_bmc and not search.float64:  # no verdict from the defined runs: an undefined step BMC stepped around
+        found = _model_error_search(search, min(budget.left(), MODEL_ERROR_TRY))
+        if found is not None:
+            return found
     if use_sim:  # the last falsifier before unknown: the reserve and whatever the engines left
         found = _simulate(search, min(budget.left(), max(reserve, SIM_RESERVE_MAX)))
         if found is not None:

@@ -8,10 +8,13 @@ make a proof unsound. Kinds of candidates:
 
 - ``range``: a variable's declared range, one bound per candidate (proved jointly);
 - ``interval``: bounds from interval abstract interpretation with widening (clocks
-  ``>= 0``, monotone counters keep their initial value as a bound, ...);
+  ``>= 0``, monotone counters keep their initial value as a bound, ...), which leaves
+  out the edges whose guards the intervals rule out; and ``c >= 0`` for every clock
+  whose lower bound it lost all the same;
 - ``locfact``: what a location implies about the guards leading into it and keeping
   it there, ``started && Auto.Loc => atom`` with the atom read on the post-state
-  (signals of the step that entered or kept the location);
+  (signals of the step that entered or kept the location); ``Auto.Loc => false`` for
+  a location no path of (not ruled out) edges from the initial one enters;
 - ``init``: before the first step the state is the initial one.
 """
 
@@ -36,6 +39,7 @@ from movemo.lang.expr import (
     Expr,
     ExprWalker,
     TotalReward,
+    Unary,
     Var,
     iter_nodes,
     reads,
@@ -248,11 +252,14 @@ def _bmax_all(xs):
     return max(known) if known else None
 
 
-def intervals(model: Model, rounds: int = 8, t_end: float | None = None) -> dict[str, tuple]:
+def intervals(model: Model, rounds: int = 8, t_end: float | None = None, prune: bool = False) -> dict[str, tuple]:
     """Interval of every numeric variable and clock over reachable post-states (with widening).
 
     Each round takes every edge of the step program from the round's intervals (any
-    location, any guard: an over-approximation) and joins what its updates give.
+    location, any guard: an over-approximation) and joins what its updates give. With
+    ``prune`` (the lemma candidates, which Houdini proves or drops), an edge whose guard
+    the round's intervals rule out (:func:`_truth`) is left out, and so are the edges
+    after one whose guard always holds.
     """
     env: dict[str, tuple] = {}
     for v in model.variables:
@@ -261,7 +268,7 @@ def intervals(model: Model, rounds: int = 8, t_end: float | None = None) -> dict
     for c in model.clocks:
         env[c] = (Fraction(0), Fraction(0))
     for r in range(rounds + 2):
-        step = _IntervalStep(model, env, t_end)
+        step = _IntervalStep(model, env, t_end, prune)
         step.walk_program(model.program)
         new = step.new
         if new == env:
@@ -280,8 +287,8 @@ class _IntervalStep(StepWalker):
     whole state per edge made this quadratic in the model's size).
     """
 
-    def __init__(self, model: Model, env: dict[str, tuple], t_end: float | None):
-        self.model, self.env, self.t_end = model, env, t_end
+    def __init__(self, model: Model, env: dict[str, tuple], t_end: float | None, prune: bool = False):
+        self.model, self.env, self.t_end, self.prune = model, env, t_end, prune
         self.new = dict(env)
         self.advanced: dict[str, tuple] = {}
 
@@ -297,18 +304,67 @@ class _IntervalStep(StepWalker):
             for e in case.edges:
                 changed = dict(self.advanced)
                 local = ChainMap(changed, self.env)
+                truth = _truth(self.model, local, e.guard, sw.automaton, case.name) if self.prune else None
+                if truth is False:  # its updates never run (``false``, disjoint intervals, another location)
+                    continue
                 for u in e.updates:
                     if u.target not in self.new:  # a boolean variable
                         continue
                     val = _Interval(self.model, local).walk(u.expr)
                     changed[u.target] = val
                     self.new[u.target] = _join(self.new[u.target], val)
+                if truth is True:  # the edges after it from this location never fire
+                    break
 
     def rewards(self, ins: Rewards) -> None:
         """Rewards are no state: nothing to carry to the next round."""
 
     def combined(self, ins: Combined) -> None:
         """The combined reward is no state either."""
+
+
+_NEGATED = {"<": ">=", "<=": ">", ">": "<=", ">=": "<", "==": "!=", "!=": "=="}
+
+
+def _never_compares(op: str, a: tuple, b: tuple) -> bool:
+    """``a op b`` holds for no values in the intervals ``a`` and ``b`` (None: unbounded)."""
+    if op in ("<", "<="):
+        return a[0] is not None and b[1] is not None and (a[0] >= b[1] if op == "<" else a[0] > b[1])
+    if op in (">", ">="):
+        return a[1] is not None and b[0] is not None and (a[1] <= b[0] if op == ">" else a[1] < b[0])
+    if op == "==":
+        return _never_compares("<", a, b) or _never_compares(">", a, b)
+    return None not in a and None not in b and a[0] == a[1] == b[0] == b[1]  # "!="
+
+
+def _truth(model: Model, env: Mapping, e: Expr, automaton: str, location: str) -> bool | None:
+    """What a guard of an edge from ``automaton.location`` is on every state the intervals
+    ``env`` allow: True, False, or None (either). The interval analysis then skips edges
+    that never fire and the edges shadowed by one that always does: a dead edge's
+    ``c = c - 0.1`` would otherwise cost every clock its bound ``>= 0`` (and k-induction
+    the lemma it needs)."""
+    if isinstance(e, BoolLit):
+        return e.value
+    if isinstance(e, At) and e.automaton == automaton:
+        return e.location == location
+    if isinstance(e, Unary) and e.op == "!":
+        t = _truth(model, env, e.arg, automaton, location)
+        return None if t is None else not t
+    if isinstance(e, Binary) and e.op in ("&&", "||"):
+        a = _truth(model, env, e.left, automaton, location)
+        b = _truth(model, env, e.right, automaton, location)
+        stop = e.op == "||"  # the value that decides the connective on its own
+        if a is stop or b is stop:
+            return stop
+        return (not stop) if a is not None and b is not None else None
+    if isinstance(e, Binary) and e.op in COMPARE_OPS and e.left.ty != BOOL and e.right.ty != BOOL:
+        walker = _Interval(model, env)
+        a, b = walker.walk(e.left), walker.walk(e.right)
+        if _never_compares(e.op, a, b):
+            return False
+        if _never_compares(_NEGATED[e.op], a, b):
+            return True
+    return None
 
 
 # -- candidates ---------------------------------------------------------------------------
@@ -352,11 +408,23 @@ def _all_candidates(model: Model, t_end: float | None = None) -> list[Candidate]
         if v.range is not None:
             out.append(Candidate("range", f"{v.name} >= {v.range[0]}", name=v.name, lo=v.range[0]))
             out.append(Candidate("range", f"{v.name} <= {v.range[1]}", name=v.name, hi=v.range[1]))
-    for name, (lo, hi) in intervals(model, t_end=t_end).items():
+    env = intervals(model, t_end=t_end, prune=True)
+    # guards read the clocks after this step's advance
+    ahead = {k: ((_add(v[0], model.dt), _add(v[1], model.dt)) if k in model.clocks else v) for k, v in env.items()}
+    for a in model.automata:
+        for unentered in _unentered(model, ahead, a):
+            out.append(Candidate("locfact", f"{a.name}.{unentered} => false", automaton=a.name, location=unentered,
+                                 atom=BoolLit(False, ty=BOOL)))
+    for name, (lo, hi) in env.items():
         if lo is not None:
             out.append(Candidate("interval", f"{name} >= {lo}", name=name, lo=lo))
         if hi is not None:
             out.append(Candidate("interval", f"{name} <= {hi}", name=name, hi=hi))
+        if lo is None and name in model.clocks:
+            # the interval analysis loses a clock's lower bound to any ``c = c - 0.1`` it
+            # cannot rule out (an edge only a location or another guard disables):
+            # Houdini keeps ``c >= 0`` where the model's steps preserve it
+            out.append(Candidate("interval", f"{name} >= 0", name=name, lo=Fraction(0)))
     for a in model.automata:
         _check_time(t_end)
         for loc in a.locations:
@@ -372,6 +440,21 @@ def _all_candidates(model: Model, t_end: float | None = None) -> list[Candidate]
                         out.append(Candidate("locfact", f"{a.name}.{loc.name} => {'' if pol else '!'}({t})",
                                              automaton=a.name, location=loc.name, atom=atom, polarity=pol))
     return out
+
+
+def _unentered(model: Model, env: Mapping, a) -> list[str]:
+    """Locations of ``a`` that no path of edges from the initial one enters (edges whose
+    guard the intervals ``env`` rule out left out): ``started && a.l => false`` candidates.
+    Without them k-induction starts from a state in such a location, whose reward is
+    anything the query needs."""
+    seen, todo = {a.initial}, [a.initial]
+    while todo:
+        src = todo.pop()
+        for e in a.edges:
+            if e.source == src and e.target not in seen and _truth(model, env, e.guard, a.name, src) is not False:
+                seen.add(e.target)
+                todo.append(e.target)
+    return [n for n in a.location_names if n not in seen]
 
 
 def lemma_terms(enc: Encoder, cands: list[Candidate], keep, s: StateVars) -> list:

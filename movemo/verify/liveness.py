@@ -20,6 +20,17 @@ atom, and the relation is kept by every step (a clock above ``M`` stays above it
 a reset makes both equal), so the repeated run shows the same observations for ever.
 The replay checks the same relation on the exact reference semantics.
 
+Clocks that grow for ever. A clock that is never reset on the run and is read in
+arithmetic never repeats, so a run that stays in one location for ever (a counterexample
+of ``A<> φ`` where φ is never entered, a witness of ``E[] φ``) has no lasso under the
+relation above. A loop that closes on everything else is still accepted where Z3 proves
+(:func:`_clock_tail`) that from *every* state agreeing with the one before the loop, with
+each clock at least its least value on the loop, the loop's inputs give defined steps,
+the same truth of the query's formulas in each step, and such a state again: by
+induction every round shows what the first one shows. The clocks of such a lasso differ
+at the loop ends (and a reward that reads them may differ between rounds); the relation
+is checked first, and this proof only where it fails.
+
 Proofs:
 
 - ``A<> φ``, and ``E[] φ`` impossible (``unreachable``): **k-liveness with a bounded
@@ -78,6 +89,7 @@ class LoopRule:
     region_clocks: tuple[tuple[str, Fraction | None], ...]   # clock -> M (None: never read)
     prev_keys: frozenset[str]                                # signals read through prev(·)
     encoding: Cone | None = None                             # the slice encoded (default: ``cone``)
+    rewards_repeat: bool = False                             # a loop on growing clocks repeats the rewards too
 
     @property
     def encoded(self) -> Cone:
@@ -274,7 +286,10 @@ def loop_rule(model: Model, exprs: list[Expr]) -> LoopRule:
     slice encoded is the query's cone, with every assumption."""
     autos, vs, cs, prev_keys = _influence(model, exprs)
     # the encoded slice holds what the loop compares: the automata whose steps can fail too
-    failing = [x for a in model.automata if a.name in autos for x in _automaton_exprs(a) if _partial(x)]
+    failing: list[Expr] = [x for a in model.automata if a.name in autos for x in _automaton_exprs(a) if _partial(x)]
+    # ... and those automata themselves (what they read alone would leave their step out)
+    failing += [AutoReward(a.name, ty="real") for a in model.automata
+                if a.name in autos and any(_partial(x) for x in _automaton_exprs(a))]
     base = cone_of(model, list(exprs) + failing + ([model.reward] if _partial(model.reward) else []))
     sigs = set(base.signals) | set(reads(*model.assumptions).all_signals)
     cone = Cone(base.automata, base.variables, base.clocks, frozenset(sigs), tuple(range(len(model.assumptions))))
@@ -443,13 +458,27 @@ def _state_key(rule: LoopRule, st: State) -> tuple:
             tuple(ck), prev)
 
 
+_TAIL_TRIES = (1, 4, 12, 30)   # repeats of a clockless state at which a clock-tail loop is tried
+
+
 def _constant_tail(model: Model, rule: LoopRule, prefix: list[dict], judge, values, tail: int = 40) -> _Found | None:
     """A concrete lasso: the prefix, then its last input repeated until the state repeats
-    (steady driving, standing still). Cheap, and checked exactly like any lasso."""
+    (steady driving, standing still). Cheap, and checked exactly like any lasso. First
+    under the loop equivalence; then, where that finds none, comparing the state without
+    its clocks: a loop on which a clock keeps growing is checked by :func:`_clock_tail`
+    (a few tries, each a small Z3 query)."""
     if not prefix:
         return None
+    return _repeat_tail(model, rule, prefix, judge, values, tail, rule, None) or \
+        _repeat_tail(model, rule, prefix, judge, values, tail, _clockless(rule), _TAIL_TRIES)
+
+
+def _repeat_tail(model: Model, rule: LoopRule, prefix: list[dict], judge, values, tail: int, keyed: LoopRule,
+                 tries: tuple[int, ...] | None) -> _Found | None:
+    """:func:`_constant_tail` with states keyed by ``keyed``: a repeated key closes a loop
+    from its first visit (``tries`` None), or from its last visit at the ``tries``-th repeats."""
     it = witness.exact_interpreter(model)
-    seen = {_state_key(rule, it.state()): 0}
+    seen = {_state_key(keyed, it.state()): (0, 0)}   # key -> (first or last step, repeats)
     inputs: list[dict] = []
     for j in range(1, len(prefix) + tail + 1):
         sv = prefix[j - 1] if j <= len(prefix) else prefix[-1]
@@ -460,11 +489,13 @@ def _constant_tail(model: Model, rule: LoopRule, prefix: list[dict], judge, valu
         if [v for v in r.violations if v.startswith(("signal ", "assumption"))]:
             return None
         inputs.append(sv)
-        key = _state_key(rule, it.state())
-        i = seen.get(key)
-        if i is not None and j > len(prefix) - 1 and check_lasso(model, rule, inputs, i + 1, judge, values)[0] is None:
+        key = _state_key(keyed, it.state())
+        i, repeats = seen.get(key, (None, 0))
+        seen[key] = (j if tries is not None or i is None else i, repeats + 1)
+        if i is None or j <= len(prefix) - 1 or (tries is not None and repeats + 1 not in tries):
+            continue
+        if check_lasso(model, rule, inputs, i + 1, judge, values)[0] is None:
             return _Found(list(inputs), i + 1, False)
-        seen.setdefault(key, j)
     return None
 
 
@@ -513,10 +544,101 @@ def check_lasso(model: Model, rule: LoopRule, inputs: list[dict], loop_start: in
             return f"{UNDEFINED_QUERY} at step {k}: {e}", results
     n = len(inputs)
     diff = rule.states_equal(states[loop_start - 1], states[n])
+    if diff is not None and diff.startswith("clock ") and _clockless(rule).states_equal(states[loop_start - 1],
+                                                                                        states[n]) is None:
+        diff = _clock_tail(model, rule, inputs, loop_start, states, per_step, values, results)
     if diff is not None:
         return f"the state after step {n} differs from the state after step {loop_start - 1}: {diff}", results
     problem = judge(per_step, loop_start)
     return problem, results
+
+
+def _clockless(rule: LoopRule) -> LoopRule:
+    """``rule`` without its clocks: what must still be equal when the clocks may diverge."""
+    return dataclasses.replace(rule, cone=dataclasses.replace(rule.cone, clocks=frozenset()),
+                               exact_clocks=frozenset(), region_clocks=())
+
+
+#: [ms] Z3's limit on one clock-tail proof (a small query: every input is a constant)
+TAIL_PROOF_MS = 1500
+
+
+def _z3_value(v: Any) -> Any:
+    return z3.BoolVal(v) if isinstance(v, bool) else q(Fraction(v))
+
+
+def _fixed(enc: Encoder, rule: LoopRule, sv: StateVars, st: State) -> list:
+    """``sv`` agrees with the concrete ``st`` on every location, variable and previous signal
+    the loop compares (clocks excepted)."""
+    locs, vars_ = dict(st.locations), dict(st.variables)
+    out = [sv.locs[a] == enc.loc_index[a][locs[a]] for a in sorted(rule.cone.automata) if a in sv.locs]
+    out += [sv.vars[v] == _z3_value(vars_[v]) for v in sorted(rule.cone.variables) if v in sv.vars]
+    if rule.prev_keys and st.prev_signals is not None:
+        prev = dict(st.prev_signals)
+        out += [sv.psig[key] == q(Fraction(prev[key])) for key in sorted(rule.prev_keys) if key in sv.psig]
+    return out
+
+
+def _clock_tail(model: Model, rule: LoopRule, inputs: list[dict], loop_start: int, states: list[State],
+                per_step: list[dict], values: dict[str, Expr], results: list[StepResult]) -> str | None:
+    """A loop that closes on everything but clocks (which grow by dt unless reset): ``None``
+    if Z3 proves that repeating it for ever repeats its observations, else why not.
+
+    S: the states equal to the one before the loop (after step ``loop_start - 1``) on the
+    compared locations, variables and previous signals, with each compared clock at least
+    its least value on the loop (everything else free). The proof: from EVERY state of S,
+    with the loop's inputs (constants; the environment accepts them in every round as in
+    the replayed one: it reads only them and the previous signals), every step is defined,
+    every named value (``values``) is what it was in the replayed round, and the state
+    after the loop is in S again. The state before the loop is in S, so by induction
+    every round is accepted, defined, shows the same observations and ends in S: the
+    lasso is an infinite run, although no clock need ever repeat. (A model with clocks
+    that are never reset has no lasso under equality; this is how one is shown.) A
+    reward that reads a growing clock and is not part of the query need not repeat (the
+    loop is first sought under the loop equivalence, where everything repeats), unless
+    ``rule.rewards_repeat`` asks for it (the loop's reward summed for ever, in replay)."""
+    from movemo.semantics import Interpreter
+
+    n, first = len(inputs), states[loop_start - 1]
+    paid = [r.rewards for r in results[loop_start - 1:]] if rule.rewards_repeat else []
+    if any(not isinstance(v, (bool, int, Fraction)) for row in per_step + paid for v in row.values()):
+        return "a value of the loop is not exact"
+    enc = Encoder(model, rule.encoded)
+    pre = enc.arbitrary_state("tail")
+    compared = sorted(c for c in rule.cone.clocks if c in pre.clocks)
+    least = {c: min(Fraction(dict(states[j].clocks)[c]) for j in range(loop_start - 1, n + 1)) for c in compared}
+    hyp = enc.well_formed(pre) + _fixed(enc, rule, pre, first) + [pre.clocks[c] >= q(least[c]) for c in compared]
+    if loop_start > 1:
+        hyp.append(pre.started == True)  # noqa: E712  (a Z3 Bool)
+    norm = Interpreter(model, exact=True)
+    goal: list = []
+    cur = pre
+    for j in range(loop_start, n + 1):
+        flat = norm.normalize_signals(inputs[j - 1])
+        st = enc.step(cur, j, {el.key: q(Fraction(flat[el.key])) for el in enc.elements})
+        # the environment reads only the inputs and the previous ones, which are the same
+        # in every round (the loop closes on the previous signals read): the replay checked it
+        hyp += st.constraints + st.environment
+        for name, e in values.items():
+            side: list = []
+            t = _holds(enc, e, st, side)
+            hyp += side
+            v = per_step[j - 1][name]
+            goal.append(t == (z3.BoolVal(bool(v)) if z3.is_bool(t) else _z3_value(v)))
+        # defined: the step and the named values (their divisions are noted by _holds too)
+        goal += [z3.Not(d.condition) for d in st.divisions if d.undefined]
+        if rule.rewards_repeat:
+            goal += [t == _z3_value(results[j - 1].rewards[a]) for a, t in sorted(st.rewards.items())]
+        cur = st.post
+    goal += _fixed(enc, rule, cur, first) + [cur.clocks[c] >= q(least[c]) for c in compared]
+    s = z3.Solver()
+    s.set("timeout", TAIL_PROOF_MS)
+    s.add(hyp)
+    res = s.check(z3.Not(z3.And(*goal)))
+    if res == z3.unsat:
+        return None
+    clocks = ", ".join(compared)
+    return f"clock(s) {clocks} differ and the loop is not proved to repeat ({res})"
 
 
 def _rounded(inputs: list[dict], keys: set, digits: int, model: Model) -> list[dict]:
@@ -770,7 +892,8 @@ def lasso_rule(model: Model, prop: Property, with_reward: bool = False) -> LoopR
     """The loop equivalence a lasso of ``prop`` is checked under (its cone: body and target;
     ``with_reward``: also the combined reward, so that the loop's reward repeats too)."""
     exprs = [e for e in (prop.body, prop.target) if e is not None]
-    return loop_rule(model, exprs + ([TotalReward(ty="real")] if with_reward else []))
+    rule = loop_rule(model, exprs + ([TotalReward(ty="real")] if with_reward else []))
+    return dataclasses.replace(rule, rewards_repeat=True) if with_reward else rule
 
 
 def check_lasso_inputs(model: Model, prop: Property, inputs: list[dict], loop_start: int) -> str | None:

@@ -121,6 +121,10 @@ class QueryResult:
     error_trace: Trace | None = None
     semantics: str = "reals"           # reals | float64 (``both``: float64, with the reals answer in ``reals``)
     reals: QueryResult | None = field(default=None, compare=False)
+    # sup / inf whose value is not a rational movemo can name (sqrt(7), a supremum approached
+    # but not shown tight): ``(lo, hi)`` with the value in it; for sup ``hi`` is proved at every
+    # step and ``trace`` reaches ``lo`` or more (inf: ``lo`` proved, ``trace`` reaches ``hi``)
+    bracket: tuple[Fraction, Fraction] | None = None
 
     @property
     def differs(self) -> bool:
@@ -141,6 +145,9 @@ class QueryResult:
             out["value"] = float(self.value)
             out["value_exact"] = exact_text(self.value)
             out["attained"] = bool(self.attained)
+        if self.bracket is not None:
+            out["bracket"] = [float(self.bracket[0]), float(self.bracket[1])]
+            out["bracket_exact"] = [exact_text(self.bracket[0]), exact_text(self.bracket[1])]
         if self.region is not None:
             out["region"] = self.region
         if self.trace is not None:

@@ -519,10 +519,11 @@ def _check(model: Model, prop: Property, options: VerifyOptions, lemmas: Lemmas,
         from movemo.verify.bounds import check_bound
 
         return check_bound(model, prop, options, lemmas, budget)
-    if options.engine == "auto" and options.semantics == "reals":  # (composition is over the reals)
+    if options.engine == "auto":
         from movemo.verify.compose import check_composed
 
-        composed = check_composed(model, prop, lemmas, budget)  # None: not decided that way
+        # None: not decided that way
+        composed = check_composed(model, prop, lemmas, budget, float64=options.semantics == "float64")
         if composed is not None:
             return composed
     r = check_property(model, prop, options, lemmas, budget)

@@ -30,3 +30,9 @@ def test_fuzz_benchmark_smoke(tmp_path):
     assert load["n"] >= 1 and load["min"] <= load["median"] <= load["max"]
     assert set(doc["seconds_per_model"]) >= {"median", "p90", "max"}
     assert sum(doc["verdicts"].values()) == doc["queries"]
+    la = doc["load_average"]
+    assert set(la) == {"start", "end", "max"} and la["max"] >= max(la["start"], la["end"])
+    # every unknown verdict has its line in the findings directory (the JSON keeps a few per class)
+    rows = [json.loads(l) for l in (tmp_path / "findings" / "unknowns.jsonl").read_text().splitlines()]
+    assert len(rows) == doc["verdicts"].get("unknown", 0)
+    assert all({"seed", "query", "reason"} <= set(r) for r in rows)

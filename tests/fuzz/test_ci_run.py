@@ -7,7 +7,9 @@ on every fourth model) and the oracles of :mod:`movemo.fuzz.oracles`: no crash, 
 unsound verdict (exact-semantics search), every trace replays from its JSON, the
 scalar monitor (and on a third of the models the numpy one) equals the float64
 reference bit for bit; the UPPAAL round trip and ``movemo replay`` run on a sample.
-Each model runs in a forked child (a hang is a failure, not a stalled suite).
+Each model runs in a forked child (a hang is a failure, not a stalled suite); the
+child is forked from a process that has imported everything a case needs
+(:func:`movemo.fuzz.harness.preload`), so a case pays for its own work only.
 The corpus is fixed (seeded), so the run is deterministic apart from timeouts,
 which only turn verdicts into ``unknown``. A model that shows an open finding of
 /tmp/movemo-findings.md is listed in ``OPEN`` with the finding's id and marked

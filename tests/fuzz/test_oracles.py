@@ -251,3 +251,46 @@ def test_search_exp_of_an_argument_beyond_float64_is_a_model_error_not_a_crash()
     assert oracles._short_float(Fraction(10) ** 400) == "> 1.8e308"
     assert oracles._short_float(Fraction(-(10 ** 400))) == "< -1.8e308"
     assert oracles._short_float(Fraction(3, 2)) == "1.5"
+
+
+def _bracketed_sup():
+    """``sup: sqrt(x)`` over x in [0, 2]: sqrt(2) has no exact rational, so verify answers a bracket."""
+    b = ModelBuilder("bracket")
+    b.signal("x", 0, 2)
+    b.automaton("A", "s").location("s", reward="sqrt(x)")
+    m = b.build()
+    p = parse_property("sup: reward", m)
+    return m, p, verify_properties(m, [p], VerifyOptions(depth=2, timeout=10, jobs=1))[0]
+
+
+def test_bracket_answers_are_checked_not_counted_as_problems():
+    from movemo.fuzz.harness import _check_bound
+
+    m, p, r = _bracketed_sup()
+    assert r.bracket is not None and r.trace is not None, r
+    lo, hi = r.bracket
+    assert r.verdict.value == "proved" and lo <= Fraction(14142135623730951, 10 ** 16) <= hi + Fraction(1, 10 ** 15)
+
+    def check(res):
+        return _check_bound(m, p, res, FAST, 1, lambda stage, fn, *a, **kw: fn(*a, **kw))
+
+    assert check(r) == {}   # a right bracket: no problem, and its verdict stays "proved"
+    # planted faults: a proved end below what a run reaches, a wide or reversed bracket, no trace
+    low = check(replace(r, bracket=(Fraction(13, 10), Fraction(14, 10))))
+    assert "unsound" in low and "beyond" in low["unsound"]
+    assert any("wider" in t for t in check(replace(r, bracket=(Fraction(1), hi)))["trace_problems"])
+    assert any("lo > hi" in t for t in check(replace(r, bracket=(hi + 1, hi)))["trace_problems"])
+    assert check(replace(r, trace=None))["trace_problems"] == ("bracket without a trace",)
+
+
+def test_bracket_trace_must_reach_its_end():
+    m, p, r = _bracketed_sup()
+    assert r.bracket is not None and r.trace is not None, r
+    lo, hi = r.bracket
+    tj = r.trace.to_json()
+    assert oracles.check_bracket_trace(m, p, lo, hi, tj) == []
+    bad = oracles.check_bracket_trace(m, p, lo + 1, hi + 1, tj)
+    assert bad and "needs >=" in bad[0]
+    assert oracles.bracket_problems(p, lo, hi) == []
+    inf = parse_property("inf: reward", m)
+    assert oracles.bracket_problems(inf, Fraction(0), Fraction(0)) == []

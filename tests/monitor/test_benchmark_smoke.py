@@ -67,3 +67,14 @@ def test_benchmark_ratio_and_floor_smoke(torcs_model):
     if "reason" not in f:
         assert set(f["ns_per_env_step"]) == {"read_signals_numpy_sum", "compiled_c", "compiled_c_no_stats"}
         assert all(v > 0 for v in f["ns_per_env_step"].values())
+
+
+def test_kernel_breakdown_smoke(torcs_model):
+    res = _bench().kernel_breakdown(torcs_model, 64, quick=True)
+    if "reason" in res:
+        pytest.skip(res["reason"])
+    times = res["ns_per_env_step"]
+    assert set(times) >= {"kernel_check_stats", "kernel_step_only", "monitor_step", "c_sum_of_rows",
+                          "c_cos_one_signal"}
+    assert all(np.isfinite(v) and v > 0 for v in times.values())
+    assert all(np.isfinite(v) for v in res["pieces_ns_per_env_step"].values())

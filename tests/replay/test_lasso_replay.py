@@ -197,3 +197,19 @@ def test_unrolling_keeps_the_trace_step_limit(cycle_lasso, monkeypatch):
     m, doc = cycle_lasso
     monkeypatch.setattr(traces, "MAX_STEPS", 7)  # room for 2 rounds of the 3-step loop
     assert len(unroll_lasso(as_trace_doc(doc, m), m).steps) == 6
+
+
+def test_a_lasso_whose_reward_reads_a_growing_clock(tmp_path):
+    """The loop closes by the clock proof while the reward (the clock itself) grows: the
+    replay says the reward does not repeat, and compares the monitor's rounds on locations
+    only (no alarming "does NOT repeat" for a difference the lasso allows)."""
+    from tests.verify.test_unknowns_liveness import growing
+
+    m = growing("c")
+    r = answer(m, "E[] reward >= 0", OPTS)
+    assert r.verdict.value == "reachable" and r.trace.loop_start is not None
+    res = replay_trace(as_trace_doc(r.trace.to_json(), m), m)
+    assert res.status == Status.REPRODUCED
+    assert res.lasso["closes"] and res.lasso["reward_loops"] is False and res.lasso["loop_reward"] is None
+    assert res.lasso["monitor_repeats"] is True, res.lasso
+    assert "does not repeat with it" in res.message and "does NOT repeat" not in res.message

@@ -5,10 +5,11 @@ from pathlib import Path
 
 import pytest
 
+from movemo.errors import ModelError
 from movemo.lang.loader import loads_model
 from movemo.lang.properties import loads_properties
 from movemo.semantics import Interpreter
-from movemo.uppaal.importer import import_uppaal
+from movemo.uppaal.importer import import_uppaal, imports_uppaal
 from movemo.uppaal.mapping import Mapping
 
 FIX = Path(__file__).resolve().parent / "fixtures"
@@ -175,3 +176,24 @@ def test_mapping_reward_for_unknown_process():
 
     with pytest.raises(ModelError, match="'Nobody', which is not a reward automaton"):
         import_uppaal(FIX / "fig1_clock.xml", mapping=Mapping(rewards={"Nobody": "1"}, file="map.yaml"))
+
+
+@pytest.mark.parametrize("select, value, rng", [
+    ("i : int[0, 40]", "i", (0, 40)),
+    ("i : int[0, 40]", "fmax(2.0, fmin(30.0, 0.5 * i + 1))", (2, 21)),
+    ("i : int[-4, 40]", "3 - i / 4", (-7, 4)),
+    ("i : int[0, 40], j : int[-2, 2]", "i + j", (-2, 42)),      # each select value read once: exact
+])
+def test_sampled_signal_range(select, value, rng):
+    """A signal's range is the exact range of its sampling expression over the select values."""
+    base = (FIX / "fig1_clock.xml").read_text()
+    xml = base.replace("i : int[0, 40]", select, 1).replace("x = i, t = 0", f"x = {value}, t = 0", 1)
+    assert [(s.name, s.lo, s.hi) for s in imports_uppaal(xml, "m.xml").model.signals] == [("x", *rng)]
+
+
+@pytest.mark.parametrize("value", ["i * i", "i - i", "cos(i)"])
+def test_sampled_signal_range_refused(value):
+    """Where interval arithmetic would not be exact the range is asked for."""
+    xml = (FIX / "fig1_clock.xml").read_text().replace("x = i, t = 0", f"x = {value}, t = 0", 1)
+    with pytest.raises(ModelError, match="give its range in the mapping file"):
+        imports_uppaal(xml, "m.xml")

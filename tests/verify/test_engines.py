@@ -136,11 +136,14 @@ def test_timeout_is_unknown():
 
 
 def test_spurious_counterexample_is_unknown():
-    """exp has no upper bound among the lemmas: exp(x) > 2.8 is found, and does not replay."""
+    """exp of a variable has no upper bound among the lemmas: exp(y) > 2.8 is found, and
+    does not replay (exp of a signal is bounded by its range's ends: ``Encoder._closed_bound``)."""
     b = ModelBuilder("spurious")
     b.signal("x", 0, 1)
+    b.variable("y", "real", 0)
     a = b.automaton("A", "s")
-    a.location("s", reward="exp(x)")
+    a.location("s", reward="exp(y)")
+    a.edge("s", "s", do=["y = x"])
     m = b.build()
     r = answer(m, "A[] reward <= 2.8")
     assert r.verdict == Verdict.UNKNOWN, r

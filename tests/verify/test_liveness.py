@@ -154,11 +154,14 @@ def test_unbounded_clock_compared_with_a_constant_loops_by_region():
     assert r.trace.loop_start >= 5
 
 
-def test_unbounded_clock_in_arithmetic_never_loops():
-    """Honest limit: a clock read in arithmetic must be equal at the loop ends, which it never
-    is; the search finds no lasso and says so (never a wrong verdict)."""
-    r = answer(growing("c"), "E[] reward >= 0", OPTS)
-    assert r.verdict.value == "unknown" and "no lasso" in r.reason
+def test_unbounded_clock_in_arithmetic_loops_by_a_proof():
+    """A clock read in arithmetic is never equal at the loop ends; the loop closes on the rest
+    of the state and Z3 proves that every round keeps φ (tests/verify/test_unknowns_liveness.py).
+    The reward itself grows, so the monitor's rounds are not compared here."""
+    m = growing("c")
+    r = answer(m, "E[] reward >= 0", OPTS)
+    assert r.verdict.value == "reachable", r
+    assert check_lasso_trace(m, parse_property(r.query, m), r.trace) is None
 
 
 def test_inevitability_that_needs_a_ranking_function():

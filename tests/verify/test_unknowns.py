@@ -85,10 +85,13 @@ def test_sup_where_the_optimiser_gives_up_comes_from_a_run_and_a_proof():
 
 def test_an_irrational_sup_is_never_reported_as_a_close_rational():
     # sqrt(3) + 1 is irrational: the exact semantics' 60-digit rational for it must not
-    # become the value (it is neither the sup nor attained)
+    # become the value (it is neither the sup nor attained); a bracket around it is an answer
     r = ask(SQRT.replace("HI", "3"), "sup: reward")
-    assert r.verdict is Verdict.UNKNOWN, r
-    assert r.value is None
+    assert r.value is None and r.attained is None
+    assert r.verdict is Verdict.UNKNOWN or (r.verdict is Verdict.PROVED and r.bracket is not None), r
+    if r.bracket is not None:  # (SPEC 4.1) lo <= sqrt(3) + 1 <= hi
+        lo, hi = r.bracket
+        assert (lo - 1) ** 2 <= 3 <= (hi - 1) ** 2 and lo >= 1
 
 
 GROWING_CLOCK = """movemo: 1
