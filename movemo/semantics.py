@@ -108,6 +108,11 @@ class ExactOps:
 
         if name == "sqrt" and x < 0:
             raise ValueError(f"sqrt of a negative number ({x})")
+        if name == "sqrt":  # the square of a rational has its root exactly (sqrt(1/9) is 1/3)
+            f = Fraction(x)
+            p, r = math.isqrt(f.numerator), math.isqrt(f.denominator)
+            if p * p == f.numerator and r * r == f.denominator:
+                return Fraction(p, r)
         if name == "exp" and x > EXP_EXACT_MAX:
             # exp(1e12) would be a 1.4e12-bit rational; float64 overflowed long before
             # (at 709.78: an exp overflow, a model error), and no trace could hold it

@@ -474,7 +474,12 @@ class Encoder:
         self._trans: dict[tuple, Any] = {}     # (fn, arg id) -> y, per encoder
         self._trans_args: dict[str, list] = {}
         self._rounded: dict[tuple, Any] = {}   # (op, operand ids) -> the float64 result, per encoder
-        self._iv: dict[int, tuple[Fraction, Fraction] | None] = {}  # term id -> interval (float64 mode)
+        self._pinned: list = []  # every term whose id is part of a key above: kept, so no id is reused
+        # term id -> (the term, its interval). The term is kept so that its id cannot be
+        # reused: Z3 gives a freed term's id to the next new one, and an interval found
+        # under a reused id belonged to another term (2 + x got the [0, 2e-6] of x + y
+        # and proved a false A[])
+        self._iv: dict[int, tuple[Any, tuple[Fraction, Fraction] | None]] = {}
         # float64 mode: (automaton, location index) -> the reward's bounds there, valid at every
         # step from a lemma state (movemo.verify.float64.reward_bounds; set by the engines)
         self.reward_bounds: dict[tuple[str, int], tuple[Fraction, Fraction]] = {}
@@ -570,6 +575,7 @@ class Encoder:
             return a if value_of(cb) == 1 else -a
         if op == "*" and _is_rational(ca) and abs(value_of(ca)) == 1:
             return b if value_of(ca) == 1 else -b
+        self._pinned += (a, b)
         ia, ib = a.get_id(), b.get_id()
         if op in ("+", "*"):  # commutative in float64 too: one number for a + b and b + a
             ia, ib = min(ia, ib), max(ia, ib)
@@ -583,6 +589,7 @@ class Encoder:
         if got is None:
             return
         x, c = got
+        self._pinned.append(x)
         key = ("gap", x.get_id(), c)
         if key not in self._rounded:
             self._rounded[key] = True
@@ -619,10 +626,11 @@ class Encoder:
     def note_interval(self, t, lo: Fraction, hi: Fraction) -> None:
         """``t`` (a symbol) lies in ``[lo, hi]`` wherever it is used (a signal's range, a
         kept lemma, a rounded result): what :meth:`interval` starts from."""
-        old = self._iv.get(t.get_id())
+        hit = self._iv.get(t.get_id())
+        old = None if hit is None else hit[1]
         if old is not None:
             lo, hi = max(lo, old[0]), min(hi, old[1])
-        self._iv[t.get_id()] = (lo, hi)
+        self._iv[t.get_id()] = (t, (lo, hi))
 
     def define(self, sym, value) -> Any:
         """``sym == value`` (a post-state symbol's definition); in float64 mode ``sym``
@@ -637,10 +645,11 @@ class Encoder:
         """An interval holding every value of the real term ``t`` (None: unbounded), by
         interval arithmetic over Z3's term structure from the noted symbols."""
         key = t.get_id()
-        if key in self._iv:
-            return self._iv[key]
+        hit = self._iv.get(key)
+        if hit is not None:
+            return hit[1]
         out = self._interval(t)
-        self._iv[key] = out
+        self._iv[key] = (t, out)
         return out
 
     def _interval(self, t) -> tuple[Fraction, Fraction] | None:
@@ -700,6 +709,7 @@ class Encoder:
         exact = self._transcendental(st, fn, a)
         if fn in ("cos", "sin", "tanh"):
             self.note_interval(exact, Fraction(-1), Fraction(1))
+        self._pinned.append(a)
         r = self._rounded_fresh(st, ("libm", fn, a.get_id()), exact, LIBM_ULPS[fn])
         # libm keeps cos, sin, tanh in [-1, 1] and exp, sqrt >= 0 (tests/verify/test_float64_libm.py)
         st.constraints.append(z3.And(r >= -1, r <= 1) if fn in ("cos", "sin", "tanh") else r >= 0)
@@ -728,6 +738,7 @@ class Encoder:
 
     def _transcendental(self, st: StepTerms, fn: str, a):
         st.approximated = True
+        self._pinned.append(a)
         key = (fn, a.get_id())
         y = self._trans.get(key)
         if y is not None:
@@ -864,15 +875,21 @@ class Encoder:
 
         For cos, sin and tanh: ``|f(a) - f(a0) - f'(a0)(a - a0)| <= (a - a0)²/2 + eps``
         (Taylor with Lagrange remainder; ``|f''| <= 1`` for all three), valid for EVERY
-        ``a``; for exp and sqrt ``a == a0 => |y - f(a0)| <= eps``. ``f(a0)``, ``f'(a0)``
+        ``a``; for exp and sqrt ``a == a0 => |y - f(a0)| <= eps``, and for sqrt its exact
+        definition ``a >= 0 => y >= 0 && y * y == a``. ``f(a0)``, ``f'(a0)``
         come from mpmath at 60 digits, eps (1e-40 relative) far above their error.
         """
         out = []
         for fn, pairs in self._trans_args.items():
             for a, y in pairs:
                 a0 = value_of(m.eval(a, model_completion=True))
-                if fn == "sqrt" and a0 < 0:
-                    continue
+                if fn == "sqrt":
+                    # sqrt's own definition, exact and polynomial: a candidate that needs
+                    # sqrt(|s|) == 1/3 then gets s = 1/9 instead of a point of the bounds
+                    # (nonlinear, but only in this retry)
+                    out.append(z3.Implies(a >= 0, z3.And(y >= 0, y * y == a)))
+                    if a0 < 0:
+                        continue
                 out.append(transcend.local_bound(fn, a, y, a0))
         return out
 

@@ -194,3 +194,51 @@ def test_exact_exp_of_a_hugely_negative_argument_is_tiny_and_positive():
 
     assert ExactOps.fn("exp", Fraction(-10 ** 12)) == EXP_EXACT_TINY > 0
     assert 0 < ExactOps.fn("exp", Fraction(-2000)) < Fraction(1, 2 ** 2000)
+
+
+REUSED_ID = """movemo: 1
+name: fuzz
+signals:
+  v: {shape: 2, range: [0, 1e-6]}
+automata:
+  A2:
+    initial: l0
+    locations:
+      l0: {reward: "(v[1] / 1e-9)"}
+    edges:
+      - {from: l0, to: l0, when: "(sqrt((2 + v[0])) == (1/3))"}
+"""
+
+
+def test_an_interval_is_never_read_under_a_reused_term_id():
+    """Seed 3000005, shrunk: the encoder's interval cache was keyed by Z3 term ids, which Z3
+    hands to new terms once a term is freed; ``2 + v[0]`` got the [0, 2e-6] of another term,
+    its sqrt a bound near 0, and the false ``A[] A2.reward < 10`` (v[1] = 1e-6 pays 1000) was
+    printed ``proved``. Through the runner (Houdini, shared bases), as the fuzzer ran it."""
+    from movemo.verify.runner import verify_properties
+
+    model = loads_model(REUSED_ID, "m.yaml")
+    props = [parse_property(q, model) for q in ("A[] A2.reward < 10", "A[] A2.reward <= 1000",
+                                                "E<> A2.reward > 999")]
+    # (which terms are freed when depends on the run: both of these showed the false proof)
+    [alone] = verify_properties(model, props[:1], VerifyOptions(depth=15, timeout=20.0, jobs=1))
+    assert alone.verdict == Verdict.VIOLATED
+    got = [r.verdict for r in verify_properties(model, props, VerifyOptions(depth=15, timeout=20.0, jobs=2))]
+    assert got == [Verdict.VIOLATED, Verdict.PROVED, Verdict.REACHABLE]
+
+
+def test_sqrt_of_a_square_is_exact_and_its_inputs_are_found():
+    """Seed 3000054: the assumption ``sqrt(abs(s0)) == K0`` (K0 = 0.1 + 1e-9) holds for
+    s0 = ±K0², but the exact semantics computed sqrt to 60 binary digits, never exactly
+    K0, and every candidate was `spurious`; now a rational square has its exact root and
+    the refinement asserts sqrt's definition y * y == a."""
+    from movemo.semantics import ExactOps
+
+    k = Fraction(100000001, 10 ** 9)
+    assert ExactOps.fn("sqrt", k * k) == k and ExactOps.fn("sqrt", Fraction(2)) ** 2 != 2  # (irrational: 60 digits)
+    text = ("movemo: 1\nconstants: {K0: \"0.1 + 1e-9\"}\nsignals:\n  s0: [-0.45, 0.45]\n  s2: [1e-9, 2e-9]\n"
+            "assume: [\"sqrt(abs(s0)) == K0\"]\n"
+            "automata:\n  A0:\n    initial: l0\n    locations: {l0: {reward: 's0'}}\n")
+    r = ask(text, "E<> s2 != 1/750000000")
+    assert r.verdict is Verdict.REACHABLE, r.reason
+    assert abs(Fraction(r.trace.steps[0].signals["s0"])) == k * k
