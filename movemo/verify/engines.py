@@ -344,16 +344,17 @@ KIND0_SHARE = 0.5  # of the time left that k = 0's second round may take (it use
 #                    leaving BMC nothing on false properties whose induction check is hard)
 
 
-def _kind0(search: _Search) -> bool:
+def _kind0(search: _Search, early: bool = False) -> bool | None:
     """k-induction with k = 0 on the shared base (most true properties end here).
 
     Every seed first gets a short try (NOTES: the same query took 0.1 s on one seed
     and timed out on another), then, in a second round, a share of the time left as
     before. A timeout moves on to the next try; a solver that gives up for another
-    reason (nonlinear) is not retried.
+    reason (nonlinear) is not retried. ``early``: one short try on the first seed only,
+    and None (instead of False) where it decided nothing.
     """
     short = min(SHORT_TRY, search.budget.left() / (2 * SEEDS))
-    tries = [(i, short) for i in range(SEEDS)] + [(i, None) for i in range(SEEDS)]
+    tries = [(0, short)] if early else [(i, short) for i in range(SEEDS)] + [(i, None) for i in range(SEEDS)]
     goals: dict = {}  # seed index -> the invariant on that base's step
     long_end = None   # the second round ends here: BMC and the simulation need time too
     for i, limit in tries:
@@ -378,6 +379,8 @@ def _kind0(search: _Search) -> bool:
         if res != z3.unknown:
             search.unknown_reason = None
             return res == z3.unsat
+        if early:
+            return None
         search.unknown_reason = _reason(base.solver)
         if search.unknown_reason != "timeout" or search.budget.left() <= 0:
             return False
@@ -648,6 +651,7 @@ def _witness_first(search: _Search):
     return None, None
 
 
+FLOAT64_KIND0_FIRST = True  # float64 A[]: k-induction with k = 0 before the reals counterexample search
 REALS_FIRST_DEPTH = 2  # float64: reals BMC depths tried first for A[] (their traces confirmed in float64) ...
 REALS_FIRST_TRY = 1.5  # [s] ... at most this long, and for E<> up to the depth bound, ...
 REALS_FIRST_WITNESS = 4.0  # [s] ... at most this long (a witness at depth 1 took 1.3 s under load)
@@ -891,6 +895,14 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
     search = _Search(model, prop, options, lemmas, engines, full_environment=full_environment)
     search.full_budget = budget
     bmc = probed = None
+    # float64 A[]: k = 0 first where it is cheap (most A[] queries are proved there, and the
+    # reals counterexample search before it was half of torcs.q's float64 time)
+    kind0_done = False
+    if search.float64 and use_kind and prop.kind == "A[]" and FLOAT64_KIND0_FIRST:
+        early = _kind0(search, early=True)
+        if early:
+            return _proved(search, "k-induction")
+        kind0_done = early is False  # not inductive at k = 0 (decided: no need to ask again)
     if search.float64 and use_bmc:
         found = _reals_first(search)
         if found is not None:
@@ -900,7 +912,7 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
         if found is not None:
             return found
         bmc = probed
-    if use_kind and _kind0(search):
+    if use_kind and not kind0_done and _kind0(search):
         return _proved(search, "k-induction")
     if use_kind and _kind0_environment(search):
         return _proved(search, "k-induction")
