@@ -33,7 +33,7 @@ def ask(model: Model, query: str, lemmas: Lemmas | None = None) -> QueryResult:
                           Budget(OPTS.timeout))
 
 
-MODELS = Path(__file__).parent / "models_h1"
+MODELS = Path(__file__).parent / "models_long_run"
 
 
 def generated(seed: int) -> Model:
