@@ -528,17 +528,21 @@ def sanity_claims(model: Model, findings) -> list[tuple[str, Any]]:
 
     texts = " ".join(getattr(f, "message", "") for f in findings)
     out = []
+    # the structure part (variable ranges, invariants) was cut off by its time limit: it
+    # claimed nothing, so no silence of it is a claim (seed 4000172: an invariant violated
+    # at step 1 was counted as an unsound proof)
+    structure_ran = "sanity checks (structure) did not finish" not in texts
 
     def both(a, b):
         return Binary("&&", a, b, ty=BOOL)
 
-    for v in model.variables:
+    for v in model.variables if structure_ran else ():
         if v.range is not None and f"variable {v.name} " not in texts:
             x = Var(v.name, ty=v.type)
             out.append((f"variable {v.name} in [{v.range[0]}, {v.range[1]}] (no sanity finding)",
                         both(Binary(">=", x, Num(v.range[0], ty=REAL), ty=BOOL),
                              Binary("<=", x, Num(v.range[1], ty=REAL), ty=BOOL))))
-    for a in model.automata:
+    for a in model.automata if structure_ran else ():
         for loc in a.locations:
             if loc.invariant is not None and f"invariant of {a.name}.{loc.name}" not in texts:
                 out.append((f"invariant of {a.name}.{loc.name} (no sanity finding)",

@@ -170,6 +170,9 @@ def test_sanity_claims_are_refuted_when_false():
     assert broken is not None and broken[0].startswith("reward range of A")
     wide = Finding("info", "reward-range", "", "", (("automaton", "A"), ("range", [0.0, 10.0])))
     assert oracles.refute_claims(m, oracles.sanity_claims(m, [wide, ok]), depth=3, runs=8) is None
+    # a structure part cut off by its time limit claimed nothing about ranges or invariants
+    cut = Finding("warning", "sanity", "m.yaml: sanity checks (structure) did not finish: timeout", "m.yaml")
+    assert [label.split(" ")[0] for label, _ in oracles.sanity_claims(m, [narrow, cut])] == ["reward"]
 
 
 def test_lasso_and_bound_oracles():
