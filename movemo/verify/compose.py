@@ -57,6 +57,8 @@ from movemo.lang.expr import At, AutoReward, Binary, BoolLit, Call, Clock, Expr,
 from movemo.lang.model import Model
 from movemo.lang.properties import Property
 from movemo.verify.engines import Budget, Lemmas
+from movemo.verify.float_error import LIBM_ULPS, _widen
+from movemo.verify.invariants import _Interval, _mul
 from movemo.verify.results import QueryResult, Verdict
 
 __all__ = ["Range", "applies", "automaton_ranges", "location_ranges", "decide", "check_composed", "SOLVER_SHARE",
@@ -209,8 +211,6 @@ def location_ranges(model: Model, lemmas: Lemmas, names: Iterable[str] | None = 
     """``(per automaton, per automaton and location)`` reward ranges; a location the lemmas
     exclude (its box is empty: no reachable step is in it) is not in the second.
     ``float64``: ranges of the monitor's float64 rewards (module docstring)."""
-    from movemo.verify.invariants import _Interval
-
     wanted = set(model.reward_order if names is None else names)
     # an automaton whose reward reads another's needs that one first
     todo = set(wanted)
@@ -279,77 +279,68 @@ def _rounded(r: Range) -> Range:
     return (_fl(r[0]), _fl(r[1]))
 
 
-def _float_interval_class():
-    from movemo.verify.float_error import LIBM_ULPS, _widen
-    from movemo.verify.invariants import _Interval, _mul
+class _FloatInterval(_Interval):
+    """:class:`~movemo.verify.invariants._Interval` over the monitor's float64 numbers.
 
-    class FloatInterval(_Interval):
-        """:class:`~movemo.verify.invariants._Interval` over the monitor's float64 numbers.
+    Round to nearest is monotone, so the float64 results of ``+ - * /`` on operands in
+    float intervals lie between the rounded ends of the exact result's interval; ``x ** n``
+    is rounded after each multiplication (the reference semantics multiplies left to
+    right); libm results are widened by far more than their few ulps (``_widen``);
+    ``abs``, ``min``, ``max``, negation and ``ite`` (both branches) add no rounding.
+    """
 
-        Round to nearest is monotone, so the float64 results of ``+ - * /`` on operands in
-        float intervals lie between the rounded ends of the exact result's interval; ``x ** n``
-        is rounded after each multiplication (the reference semantics multiplies left to
-        right); libm results are widened by far more than their few ulps (``_widen``);
-        ``abs``, ``min``, ``max``, negation and ``ite`` (both branches) add no rounding.
-        """
+    def __init__(self, model: Model, box: _Box, rewards: Mapping[str, Range]):
+        super().__init__(model, dict(box.names))
+        self.box, self.rewards = box, rewards
+        self.declared = {el.key: _both((el.lo, el.hi)) for el in model.signal_elements}
 
-        def __init__(self, model: Model, box: _Box, rewards: Mapping[str, Range]):
-            super().__init__(model, dict(box.names))
-            self.box, self.rewards = box, rewards
-            self.declared = {el.key: _both((el.lo, el.hi)) for el in model.signal_elements}
+    def walk_Num(self, n):
+        v = _fl(n.value)
+        return (v, v)
 
-        def walk_Num(self, n):
-            v = _fl(n.value)
-            return (v, v)
+    def walk_Signal(self, n):
+        d = self.declared[n.key]
+        return d if n.prev else _meet(d, self.box.signals.get(n.key, (None, None)))
 
-        def walk_Signal(self, n):
-            d = self.declared[n.key]
-            return d if n.prev else _meet(d, self.box.signals.get(n.key, (None, None)))
+    def walk_AutoReward(self, n):
+        return self.rewards.get(n.automaton, (None, None))
 
-        def walk_AutoReward(self, n):
-            return self.rewards.get(n.automaton, (None, None))
+    def walk_TotalReward(self, n):
+        return self.walk(self.model.reward)
 
-        def walk_TotalReward(self, n):
-            return self.walk(self.model.reward)
+    def walk_Binary(self, n):
+        r = super().walk_Binary(n)
+        return _rounded(r) if n.op in ("+", "-", "*", "/") else r
 
-        def walk_Binary(self, n):
-            r = super().walk_Binary(n)
-            return _rounded(r) if n.op in ("+", "-", "*", "/") else r
+    def walk_Pow(self, n):
+        x = self.walk(n.base)
+        if n.exponent == 0:
+            return (Fraction(1), Fraction(1))
+        acc = x
+        for _ in range(n.exponent - 1):
+            acc = _rounded(_mul(acc, x))
+        return acc
 
-        def walk_Pow(self, n):
-            x = self.walk(n.base)
-            if n.exponent == 0:
-                return (Fraction(1), Fraction(1))
-            acc = x
-            for _ in range(n.exponent - 1):
-                acc = _rounded(_mul(acc, x))
-            return acc
-
-        def walk_Call(self, n):
-            if n.fn in ("abs", "min", "max"):
-                return super().walk_Call(n)
-            lo, hi = self.walk(n.args[0])
-            one = 1 + LIBM_ULPS["cos"] * Fraction(1, 2 ** 52)
-            if n.fn in ("cos", "sin"):
-                return (-one, one)
-            if n.fn == "tanh":
-                return (-one if lo is None else _widen(math.tanh(lo), False),
-                        one if hi is None else _widen(math.tanh(hi), True))
-            if n.fn == "exp":
-                if hi is not None and hi > 709:
-                    hi = None  # (float64 exp overflows near 709.78)
-                return (Fraction(0) if lo is None or lo < -700 else max(Fraction(0), _widen(math.exp(lo), False)),
-                        None if hi is None else _widen(math.exp(hi), True))
-            if n.fn == "sqrt":  # a negative argument is a model error: no reward is computed there
-                lo = Fraction(0) if lo is None or lo < 0 else lo
-                return (max(Fraction(0), _widen(math.sqrt(lo), False)),
-                        None if hi is None or hi < 0 else _widen(math.sqrt(hi), True))
-            return (None, None)
-
-    return FloatInterval
-
-
-_FloatInterval = _float_interval_class()
+    def walk_Call(self, n):
+        if n.fn in ("abs", "min", "max"):
+            return super().walk_Call(n)
+        lo, hi = self.walk(n.args[0])
+        one = 1 + LIBM_ULPS["cos"] * Fraction(1, 2 ** 52)
+        if n.fn in ("cos", "sin"):
+            return (-one, one)
+        if n.fn == "tanh":
+            return (-one if lo is None else _widen(math.tanh(lo), False),
+                    one if hi is None else _widen(math.tanh(hi), True))
+        if n.fn == "exp":
+            if hi is not None and hi > 709:
+                hi = None  # (float64 exp overflows near 709.78)
+            return (Fraction(0) if lo is None or lo < -700 else max(Fraction(0), _widen(math.exp(lo), False)),
+                    None if hi is None else _widen(math.exp(hi), True))
+        if n.fn == "sqrt":  # a negative argument is a model error: no reward is computed there
+            lo = Fraction(0) if lo is None or lo < 0 else lo
+            return (max(Fraction(0), _widen(math.sqrt(lo), False)),
+                    None if hi is None or hi < 0 else _widen(math.sqrt(hi), True))
+        return (None, None)
 
 
 def _join(a: Range, b: Range) -> Range:
@@ -388,8 +379,6 @@ def _tighten(model: Model, lemmas: Lemmas, name: str, rng: Range, end: float) ->
 
 # -- 2. the combination --------------------------------------------------------------------
 def _value_range(model: Model, ranges: Mapping[str, Range], e: Expr, float64: bool = False) -> Range:
-    from movemo.verify.invariants import _Interval
-
     if float64:  # the combined reward as the monitor sums it
         return _FloatInterval(model, _Box({}, {}), ranges).walk(e)
 

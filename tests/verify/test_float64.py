@@ -214,25 +214,22 @@ def test_error_constant_is_a_bound():
             assert error_constant(m, ulps) >= ulps * (m / 2 ** 52 + Fraction(1, 2 ** 1074))
 
 
-def test_float64_constants_and_ranges_are_the_monitors():
-    m = loads_model(LANE)
-    enc = Encoder(m, float64=True)
+def _lane_reward_zero_below(float64: bool):
+    """Can the lane's reward be 0 at step 1 with tp just below 0.45, in this encoding?"""
+    enc = Encoder(loads_model(LANE), float64=float64)
     u = enc.unroll(1)
     s = z3.Solver()
     s.add(u.constraints)
     s.add(u.environment)
     s.add(enc.fix_inputs(u, [{"tp": math.nextafter(0.45, 0)}]))
-    # 1 - |tp| * float(20/9) is exactly 0.0 in float64: the relaxation must allow it
     s.add(u.steps[0].rewards["Lane"] == 0)
-    assert s.check() == z3.sat
-    exact = Encoder(m)
-    v = exact.unroll(1)
-    s2 = z3.Solver()
-    s2.add(v.constraints)
-    s2.add(v.environment)
-    s2.add(exact.fix_inputs(v, [{"tp": math.nextafter(0.45, 0)}]))
-    s2.add(v.steps[0].rewards["Lane"] == 0)
-    assert s2.check() == z3.unsat
+    return s.check()
+
+
+def test_float64_constants_and_ranges_are_the_monitors():
+    # 1 - |tp| * float(20/9) is exactly 0.0 in float64: the relaxation must allow it
+    assert _lane_reward_zero_below(True) == z3.sat
+    assert _lane_reward_zero_below(False) == z3.unsat
 
 
 # -- generated models --------------------------------------------------------------------

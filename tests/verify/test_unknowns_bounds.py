@@ -21,14 +21,27 @@ from movemo.verify.testing import answer
 OPTS = VerifyOptions(depth=8, timeout=20.0, jobs=1)
 
 
-def plain():
-    """One automaton with reward x over x in [0, 1]: no model error, every step reachable."""
-    b = ModelBuilder("plain")
-    b.signal("x", 0, 1)
+def one_location(name: str, reward: str, signals: dict, assume: str | None = None):
+    """One automaton in one location paying ``reward``, over ``signals`` (name -> (lo, hi))."""
+    b = ModelBuilder(name)
+    for sig, (lo, hi) in signals.items():
+        b.signal(sig, lo, hi)
+    if assume is not None:
+        b.assume(assume)
     a = b.automaton("A", "s")
-    a.location("s", reward="x")
+    a.location("s", reward=reward)
     a.edge("s", "s")
     return b.build()
+
+
+def encloses(lo: Fraction, exact, hi: Fraction) -> bool:
+    """``lo <= exact <= hi`` with ``exact`` an mpmath number (compared in the current precision)."""
+    return mpmath.mpf(lo.numerator) / lo.denominator <= exact <= mpmath.mpf(hi.numerator) / hi.denominator
+
+
+def plain():
+    """One automaton with reward x over x in [0, 1]: no model error, every step reachable."""
+    return one_location("plain", "x", {"x": (0, 1)})
 
 
 def open_top():
@@ -82,7 +95,7 @@ def test_sqrt_of_a_constant_is_a_tight_bracket():
     lo, hi = check_bracket(m, "sup: sqrt(7)", r)
     root = mpmath.mpf(7) ** mpmath.mpf("0.5")
     with mpmath.workdps(80):
-        assert mpmath.mpf(lo.numerator) / lo.denominator <= mpmath.sqrt(7) <= mpmath.mpf(hi.numerator) / hi.denominator
+        assert encloses(lo, mpmath.sqrt(7), hi)
     assert float(lo) <= float(root) <= float(hi)
     assert "sup in [" in r.reason
 
@@ -110,20 +123,14 @@ def test_generated_closed_transcendental_targets(fn, c, kind):
             assert mpmath.mpf(r.value.numerator) / r.value.denominator == exact
             return
         lo, hi = check_bracket(m, query, r)
-        assert mpmath.mpf(lo.numerator) / lo.denominator <= exact <= mpmath.mpf(hi.numerator) / hi.denominator
+        assert encloses(lo, exact, hi)
 
 
 def ratio():
     """reward = prev(a) / a with a in (0.15, 0.45] (an assumption): sup 3 as a -> 0.15 after
     a = 0.45, approached, never reached; Optimize gives up on the division and runs only climb
     towards 3 (the class of fuzz seed 2000129): the simplest rational above them is proved."""
-    b = ModelBuilder("ratio")
-    b.signal("a", 0, 0.45)
-    b.assume("a > 0.15")
-    a = b.automaton("A", "s")
-    a.location("s", reward="prev(a) / a")
-    a.edge("s", "s")
-    return b.build()
+    return one_location("ratio", "prev(a) / a", {"a": (0, 0.45)}, assume="a > 0.15")
 
 
 def test_open_supremum_of_a_ratio_is_bracketed_at_the_simple_bound():
@@ -136,12 +143,7 @@ def test_open_supremum_of_a_ratio_is_bracketed_at_the_simple_bound():
 def closed_exp():
     """inf of exp(sqrt(1e-9) + 1e-9) + x * x / (abs(x) + 0.5): the closed exp term is irrational
     (the class of fuzz seed 2000126, where only its 40-digit encoding makes a proof possible)."""
-    b = ModelBuilder("closed_exp")
-    b.signal("x", -1, 1)
-    a = b.automaton("A", "s")
-    a.location("s", reward="exp(sqrt(1e-9) + 1e-9) + x * x / (abs(x) + 0.5)")
-    a.edge("s", "s")
-    return b.build()
+    return one_location("closed_exp", "exp(sqrt(1e-9) + 1e-9) + x * x / (abs(x) + 0.5)", {"x": (-1, 1)})
 
 
 def test_inf_of_a_closed_transcendental_term_is_bracketed():
@@ -150,19 +152,13 @@ def test_inf_of_a_closed_transcendental_term_is_bracketed():
     with mpmath.workdps(80):
         exact = mpmath.exp(mpmath.sqrt(mpmath.mpf(10) ** -9) + mpmath.mpf(10) ** -9)
         lo, hi = check_bracket(m, "inf: reward", r)
-        assert mpmath.mpf(lo.numerator) / lo.denominator <= exact <= mpmath.mpf(hi.numerator) / hi.denominator
+        assert encloses(lo, exact, hi)
 
 
 def exp_end():
     """sup of exp(s) + t over s in [0, 0.3], t in [0, 1/2]: attained at the range ends, irrational
     (the class of fuzz seed 2000157: exp of a signal is bounded by its range's ends)."""
-    b = ModelBuilder("exp_end")
-    b.signal("s", 0, 0.3)
-    b.signal("t", 0, 0.5)
-    a = b.automaton("A", "l")
-    a.location("l", reward="exp(s) + t")
-    a.edge("l", "l")
-    return b.build()
+    return one_location("exp_end", "exp(s) + t", {"s": (0, 0.3), "t": (0, 0.5)})
 
 
 def test_sup_of_exp_at_a_range_end_is_bracketed():
@@ -171,19 +167,14 @@ def test_sup_of_exp_at_a_range_end_is_bracketed():
     with mpmath.workdps(80):
         exact = mpmath.exp(mpmath.mpf(3) / 10) + mpmath.mpf(1) / 2
         lo, hi = check_bracket(m, "sup: reward", r)
-        assert mpmath.mpf(lo.numerator) / lo.denominator <= exact <= mpmath.mpf(hi.numerator) / hi.denominator
+        assert encloses(lo, exact, hi)
 
 
 def test_a_bound_over_runs_that_all_divide_by_zero_is_the_model_error():
     """Every run divides by zero at step 1 (x is always 0; fuzz seeds 2000018, 2000182): the
     proved bound is attained by no step, and the answer is the model error (exit 2), not a
     bound and not ``unknown (sup <= ... proved; no replayed step attains it)``."""
-    b = ModelBuilder("zero")
-    b.signal("x", 0, 0)
-    a = b.automaton("A", "s")
-    a.location("s", reward="1 / x")
-    a.edge("s", "s")
-    m = b.build()
+    m = one_location("zero", "1 / x", {"x": (0, 0)})
     r = answer(m, "sup: sqrt(7)", OPTS)
     assert r.model_error is not None and "division by zero" in r.model_error, r
     assert r.value is None and r.bracket is None
@@ -192,11 +183,6 @@ def test_a_bound_over_runs_that_all_divide_by_zero_is_the_model_error():
 def test_gave_up_with_a_reachable_division_is_the_model_error():
     """exp(1/1000) ** 2 - x ** (-2) over x in [0, 0.3] (fuzz seed 2000469): Optimize gives up and
     no run value is exact; x = 0 divides by zero at step 1: that model error is the answer."""
-    b = ModelBuilder("gave_up")
-    b.signal("x", 0, 0.3)
-    a = b.automaton("A", "s")
-    a.location("s", reward="exp(1/1000) ** 2 - x ** (-2)")
-    a.edge("s", "s")
-    m = b.build()
+    m = one_location("gave_up", "exp(1/1000) ** 2 - x ** (-2)", {"x": (0, 0.3)})
     r = answer(m, "sup: reward", OPTS)
     assert r.model_error is not None and "division by zero" in r.model_error, r
