@@ -289,6 +289,41 @@ def kernel_breakdown(model, n: int, quick: bool) -> dict:
             "load_average": _loadavg()}
 
 
+def kernel_against(model, source: str, quick: bool, sizes: Sequence[int] = (1024, 65536)) -> dict:
+    """The current C kernel against another kernel source of the same model (say, the
+    ``c_source`` of an earlier movemo, saved to a file), in alternating rounds on the
+    same prepared state, checks and statistics on (thread CPU time): the median of the
+    per-round ratios current / other at each N of ``sizes``. Both kernels step the same
+    state arrays, so they must share its layout (the ``ctx`` table of ``c_source``).
+    """
+    from movemo.monitor.ccode import load_kernel
+
+    other, res = load_kernel(source), {}
+    for n in sizes:
+        steps = driving_signals(model, n, 16, seed=n)
+        mon = compile_model(model, n_envs=n, path="c")
+        if mon.path != "c":
+            return {"reason": "no C compiler"}
+        b, out = mon._backend, np.empty(n)
+        kernels = {"current": b.kernel.run, "other": other.run}
+        calls = max(4, (2**16 if quick else 2**17) // n)
+        per: dict[str, list[float]] = {k: [] for k in kernels}
+        for r in range(9 if quick else 31):
+            for name in (kernels if r % 2 else reversed(list(kernels))):
+                run = kernels[name]
+                t0 = time.thread_time()
+                for k in range(calls):
+                    S = steps[k % len(steps)]
+                    run(0, n, S.ctypes.data, b._ctx_addr, 3, b._err_addr, out.ctypes.data)
+                per[name].append((time.thread_time() - t0) / calls / n * 1e9)
+        a = {k: np.array(v) for k, v in per.items()}
+        res[f"n{n}"] = {"ns_per_env_step": {k: float(np.median(v)) for k, v in a.items()},
+                        "median_ratio_current_to_other": float(np.median(a["current"] / a["other"])),
+                        "rounds": len(a["current"]), "calls_per_round": calls}
+    res["load_average"] = _loadavg()
+    return res
+
+
 def jax_results(quick: bool) -> dict:
     """benchmarks/monitor_jax.py's ``measure`` (the JAX backend), where it and jax exist."""
     if not (ROOT / "benchmarks" / "monitor_jax.py").exists():
@@ -345,6 +380,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "monitor.json"))
     ap.add_argument("--model", default=str(ROOT / "models" / "torcs.yaml"))
     ap.add_argument("--no-jax", action="store_true", help="skip benchmarks/monitor_jax.py")
+    ap.add_argument("--against", metavar="FILE",
+                    help="also time the current C kernel against this kernel source of the model "
+                         "(alternating rounds; kernel_against in the JSON)")
     args = ap.parse_args(argv)
     model = movemo.load_model(args.model)
     load_start = _loadavg()
@@ -352,6 +390,9 @@ def main(argv=None) -> int:
     res["n1_ratio"] = n1_ratio(model, args.quick)
     res["n65536_floor"] = large_n_floor(model, 65536, args.quick)
     res["kernel_breakdown"] = {f"n{n}": kernel_breakdown(model, n, args.quick) for n in (1024, 65536)}
+    if args.against:
+        res["kernel_against"] = {"file": args.against,
+                                 **kernel_against(model, Path(args.against).read_text(), args.quick)}
     if not args.no_jax:
         res["jax"] = jax_results(args.quick)
     frac, detail = signals_fraction(args.quick)

@@ -202,6 +202,7 @@ def run_case(spec: ModelSpec, options: FuzzOptions = FuzzOptions(), tag: str | N
 
     def timed(stage, fn, *a, **kw):
         t = time.monotonic()
+        _note_stage(stage)
         try:
             return fn(*a, **kw)
         except _Stage:
@@ -512,7 +513,20 @@ def preload() -> None:
         importlib.import_module(name)
 
 
-def _child(conn, spec, options, tag):
+#: in a case process of :func:`run_case_isolated`: shared memory that holds the stage it is in
+_STAGE_BOARD: dict[str, Any] = {"board": None}
+_STAGE_BYTES = 64
+
+
+def _note_stage(stage: str) -> None:
+    """Tell the parent which stage runs now (a hang is then reported with its stage)."""
+    board = _STAGE_BOARD["board"]
+    if board is not None:
+        board.value = stage.encode("ascii", "replace")[:_STAGE_BYTES - 1]
+
+
+def _child(conn, spec, options, tag, board=None):
+    _STAGE_BOARD["board"] = board
     try:
         conn.send(run_case(spec, options, tag))
     except BaseException:  # noqa: BLE001 - any crash of the case is the finding: report it to the parent
@@ -521,11 +535,16 @@ def _child(conn, spec, options, tag):
 
 def run_case_isolated(spec: ModelSpec, options: FuzzOptions = FuzzOptions(), tag: str | None = None
                       ) -> CaseOutcome:
-    """:func:`run_case` in a forked child killed after ``options.case_timeout`` seconds."""
+    """:func:`run_case` in a forked child killed after ``options.case_timeout`` seconds.
+
+    A case that runs past it is a ``hang`` whose stage is the one it was in then
+    (``verify``, ``search``, ``uppaal``, ...: signature ``hang:<stage>``), so that a
+    hang is found where it is, not only that there is one."""
     preload()
     ctx = mp.get_context("fork")
     a, b = ctx.Pipe(duplex=False)
-    p = ctx.Process(target=_child, args=(b, spec, options, tag))
+    board = ctx.Array("c", _STAGE_BYTES, lock=False)
+    p = ctx.Process(target=_child, args=(b, spec, options, tag, board))
     t0 = time.monotonic()
     p.start()
     b.close()
@@ -537,10 +556,12 @@ def run_case_isolated(spec: ModelSpec, options: FuzzOptions = FuzzOptions(), tag
             except EOFError:
                 out = None
         if out is None:
-            stage = "timeout" if p.is_alive() else f"exit {p.exitcode}"
+            where = board.value.decode("ascii", "replace")
+            stage = (where or "timeout") if p.is_alive() else f"exit {p.exitcode}"
             out = CaseOutcome(seed=spec.seed, status="hang", stage=stage,
                               message=f"the case process {'ran past' if p.is_alive() else 'died before'} "
-                                      f"{options.case_timeout:g} s", seconds=time.monotonic() - t0)
+                                      f"{options.case_timeout:g} s" + (f" (in stage {where})" if where else ""),
+                              seconds=time.monotonic() - t0)
     finally:
         if p.is_alive():
             if p.pid is not None:

@@ -16,11 +16,13 @@ functions over N environments:
   location changes, completed stints per location).
 
 Where evaluating more is harmless (:func:`eager_ok`: no libm call, no division that
-can fail), an automaton without updates takes its next location from a table of
-``?:``-free guard chains and a location reward from a table of every location's
+can fail), an automaton without updates takes its next location from a table indexed
+by its location and the bits of its guards (or, for large automata, of ``?:`` chains
+over branch-free guards) and a location reward from a table of every location's
 reward, so the kernel does not branch on data that differs between consecutive
-environments; ``min``/``max`` are ``minsd``/``maxsd``. Location changes are recorded
-during the block and counted after it (:data:`STINT_EVENTS`).
+environments; ``min``/``max`` are ``minsd``/``maxsd``. Location changes are counted
+after each sub-block of envs, from a copy of its locations before the step and the
+locations after it (:func:`_change_counter`).
 
 Source comes only from the checked tree: mangled names (``s[3]`` element 3 of the
 flat signal row, ``p3`` its previous value, ``v0`` variable 0, ``c0`` clock 0, ``L2``
@@ -212,6 +214,12 @@ static inline double mv_max(double m, double x) { return _mm_cvtsd_f64(_mm_max_s
 static inline double mv_min(double m, double x) { return x < m ? x : m; }
 static inline double mv_max(double m, double x) { return x > m ? x : m; }
 #endif
+/* a prefetch for writing (a hint: never faults, changes no value) */
+#if defined(__GNUC__)
+#define MV_PF(p) __builtin_prefetch((p), 1)
+#else
+#define MV_PF(p) ((void)(p))
+#endif
 /* c ? a : b for c in {0, 1}, both already evaluated, as a bit select (no branch) */
 static inline int32_t mv_sel(int32_t c, int32_t a, int32_t b) { return b ^ (-c & (a ^ b)); }
 static inline double mv_fsel(int32_t c, double a, double b) {
@@ -255,21 +263,36 @@ class CStep(StepWalker):
                 eager_ok(*[e.guard for c in sw.cases for e in c.edges]):
             self._table_switch(sw)
             return
-        g, cases = self.g, []
+        g = self.g
+        # cheap guards that cannot fail are evaluated without short-circuit: one branch
+        # per edge instead of one per operand of && and ||
+        lazy = not eager_ok(*[e.guard for c in sw.cases for e in c.edges])
+        bodies = []
         for case in sw.cases:
-            if not case.edges:
-                continue
-            cases.append(f"        case {case.location}:")
+            body = []
             for k, e in enumerate(case.edges):
-                cases.append(f"            {'if' if k == 0 else 'else if'} ({g.walk(e.guard)}) {{")
-                cases += [f"                {self._target(u)} = {g.walk(u.expr)};" for u in e.updates]
-                cases.append(f"                L{sw.index} = {e.target};")
-                cases.append("            }")
-            cases.append("            break;")
+                g.eager = not lazy
+                guard = g.walk(e.guard)
+                g.eager = False
+                body.append(f"{'if' if k == 0 else 'else if'} ({guard}) {{")
+                body += [f"    {self._target(u)} = {g.walk(u.expr)};" for u in e.updates]
+                body += [f"    L{sw.index} = {e.target};", "}"]
+            bodies.append(body)
+        if len(sw.cases) == len(sw.locations) and bodies[0] and all(b == bodies[0] for b in bodies):
+            # every location has the same edges: no switch (its target would be
+            # mispredicted where consecutive envs are in different locations)
+            self.lines += ["        " + x for x in bodies[0]]
+            return
+        cases = []
+        for case, body in zip(sw.cases, bodies):
+            if body:
+                cases += [f"        case {case.location}:", *["            " + x for x in body], "            break;"]
         if cases:
             self.lines += [f"        switch (L{sw.index}) {{", *cases, "        default: break;", "        }"]
 
     def _table_switch(self, sw: Switch) -> None:
+        if self._bits_switch(sw):
+            return
         g, nexts = self.g, []
         g.eager = True
         for case in sw.cases:
@@ -281,6 +304,43 @@ class CStep(StepWalker):
         if any(t != str(c.location) for t, c in zip(nexts, sw.cases)):
             self.lines += [f"        {{ const int32_t nx[{len(nexts)}] = {{{', '.join(nexts)}}};",
                            f"          L{sw.index} = nx[L{sw.index}]; }}"]
+
+    def _bits_switch(self, sw: Switch) -> bool:
+        """The next location from a compile-time table indexed by location and guard bits.
+
+        Each distinct guard of the automaton is evaluated once (without short-circuit)
+        into one bit; ``NX[location << g | bits]`` is the first enabled edge's target
+        (file-order priority), or the location itself. Fewer instructions than a
+        ``?:`` chain per location (measured: docs/monitor.md "C kernel"); only where
+        the table stays small (:data:`BITS_TABLE_MAX` entries).
+        """
+        g = self.g
+        g.eager = True
+        texts = {id(e): g.walk(e.guard) for c in sw.cases for e in c.edges}
+        g.eager = False
+        guards = list(dict.fromkeys(t for t in texts.values() if t not in ("0", "1")))
+        nloc = len(sw.cases)
+        if not guards or nloc << len(guards) > BITS_TABLE_MAX:
+            return False
+        bit = {t: 1 << j for j, t in enumerate(guards)}
+        table = []
+        for case in sw.cases:
+            for bits in range(1 << len(guards)):
+                nxt = case.location
+                for e in case.edges:
+                    t = texts[id(e)]
+                    if t == "1" or (t != "0" and bits & bit[t]):
+                        nxt = e.target
+                        break
+                table.append(nxt)
+        if all(t == i >> len(guards) for i, t in enumerate(table)):
+            return True  # no edge ever changes the location
+        ctype = "int8_t" if nloc < 128 else "int16_t" if nloc < 32768 else "int32_t"
+        expr = " | ".join(f"(({t}) != 0) << {j}" if j else f"(({t}) != 0)" for j, t in enumerate(guards))
+        self.lines += [(f"        {{ static const {ctype} NX{sw.index}[{len(table)}] = "
+                        f"{{{', '.join(map(str, table))}}};"),
+                       f"          L{sw.index} = NX{sw.index}[(L{sw.index} << {len(guards)}) | {expr}]; }}"]
+        return True
 
     def _target(self, u: Update) -> str:
         lay = self.g.lay
@@ -322,8 +382,85 @@ def _step_body(model: Model, g: CCode) -> list[str]:
 #: block and those after it unstepped, the blocks before have stepped)
 CHECK_BLOCK = 1024
 
-#: location changes recorded before they are counted (see :func:`c_source`)
-STINT_EVENTS = 2048
+#: the most entries of a next-location table indexed by location and guard bits
+#: (:meth:`CStep._bits_switch`; larger automata take the ``?:`` chains)
+BITS_TABLE_MAX = 1024
+
+#: from this many envs on, the statistics rows are prefetched ahead (in cache below:
+#: measured 1.05x slower with them at N = 1,024, 0.92x at N = 65,536)
+PREFETCH_MIN_ENVS = 4096
+#: how many envs ahead (:func:`_prefetch_rows`)
+PREFETCH_AHEAD = 16
+
+#: the most bytes of locations copied before a sub-block steps (a stack buffer in
+#: L1; the changes are counted by comparing it with the locations after the step)
+OLD_BYTES = 16384
+
+
+def _prefetch_rows(na: int, ncol: int) -> list[str]:
+    """Prefetch the rows of ``changes``, ``entered`` and ``counts`` of the env
+    :data:`PREFETCH_AHEAD` envs on (every line of each row), where N is large.
+
+    Why: a location change updates these rows, and after a sub-block the changed ones
+    are scattered; at N = 65,536 (rows in memory) counting them was a fifth of the
+    kernel's time. Read one after the other, the rows are a stream the caches fetch
+    ahead; at N = 1,024 (in cache) the prefetches only cost instructions, hence
+    :data:`PREFETCH_MIN_ENVS`.
+    """
+    if not na:
+        return []
+    lines = []
+    for arr, w in (("changes", na), ("entered", na), ("counts", ncol)):
+        offs = sorted({min(8 * j, w - 1) for j in range((w + 7) // 8)} | {w - 1})
+        if len(offs) > 8:  # a wide row: its first lines only
+            offs = offs[:8]
+        lines += [f"MV_PF(&{arr}[ip * {w} + {o}]);" for o in offs]
+    return [f"        if (pf) {{  /* ip: the env {PREFETCH_AHEAD} on, or this one near the end */",
+            f"            const long ip = i + {PREFETCH_AHEAD} < n ? i + {PREFETCH_AHEAD} : i;",
+            *["            " + x for x in lines], "        }"]
+
+
+def _change_counter(na: int, ncol: int, offsets: list[int], lt: str) -> list[str]:
+    """``mv_changes(L, old, k, ..., c0, c1)``: count the location changes of envs
+    ``c0 .. c1-1`` (``old`` their locations before the step, ``L`` after it): a stint of
+    the old location (column ``OFF[a] + old`` of ``counts``) ends at step ``k``.
+
+    Why after the step, from the two copies: recording a change per env and automaton
+    in the step took about 90 instructions per env-step for the TORCS model (9
+    automata, every record written and kept if the location changed: no branch, as a
+    location changes on about 6 % of automaton-steps, unpredictably). Comparing the
+    copies is 16 bytes per SSE2 compare, and only the changed ones cost more.
+    """
+    if not na:
+        return []
+    one = ["        const long x = c0 * NA + q, i = x / NA;",
+           "        changes[x] += 1;",
+           f"        counts[i * {max(ncol, 1)} + OFF[x - i * NA] + old[q]] += k[i] - entered[x];",
+           "        entered[x] = k[i];"]
+    simd = []
+    if lt == "int8_t":  # 16 locations per compare; the rest (and other widths) one by one
+        simd = ["#if defined(__SSE2__) && defined(__GNUC__)",
+                "    for (; q0 + 16 <= m; q0 += 16) {",
+                "        const __m128i a = _mm_loadu_si128((const __m128i *)(L + c0 * NA + q0));",
+                "        const __m128i b = _mm_loadu_si128((const __m128i *)(old + q0));",
+                "        unsigned bits = ~(unsigned)_mm_movemask_epi8(_mm_cmpeq_epi8(a, b)) & 0xffffu;",
+                "        while (bits) {",
+                "            const long q = q0 + __builtin_ctz(bits); bits &= bits - 1;",
+                *["    " + x for x in one], "        }", "    }", "#endif"]
+    return [f"#define NA {na}",
+            f"static const int32_t OFF[{na}] = {{{', '.join(str(o) for o in offsets)}}};",
+            f"static void mv_changes(const {lt} *L, const {lt} *old, const int64_t *k, int64_t *changes,",
+            "                       int64_t *counts, int64_t *entered, long c0, long c1) {",
+            "    const long m = (c1 - c0) * NA;",
+            "    long q0 = 0;",
+            *simd,
+            "    for (long q = q0; q < m; q++) {",
+            "        if (L[c0 * NA + q] == old[q]) continue;",
+            *one,
+            "    }",
+            "}",
+            "#undef NA"]
+
 
 def location_ctype(model: Model) -> tuple[str, str]:
     """C and numpy type of the location array: the smallest that holds every index."""
@@ -384,28 +521,41 @@ def c_source(model: Model) -> str:
     chk = ["static long mv_check(long b0, long b1, long n, const double *S, const double *P,",
            "                     const uint8_t *fresh) {",
            "    for (long i = b0; i < b1; i++) {", *env_head,
-           "        int ok = 1;",
-           f"        for (int j = 0; j < {ns}; j++) ok &= (LO[j] <= s[j]) & (s[j] <= HI[j]);  /* NaN fails */",
-           *[f"        ok &= {t};" for t in terms],
+           # a 64-bit accumulator: the vectorised comparisons give 64-bit lanes, and an
+           # int one made the compiler narrow every vector of them (45 instead of 78
+           # instructions per env for the TORCS model's 30 signals)
+           "        int64_t ok = 1;",
+           (f"        for (int j = 0; j < {ns}; j++) ok &= (int64_t)((LO[j] <= s[j]) & (s[j] <= HI[j]));"
+            "  /* NaN fails */"),
+           *[f"        ok &= (int64_t){t};" for t in terms],
            "        (void)e; (void)fr;",
            "        if (!ok) return i;",
            "    }", "    return -1;", "}"]
 
     body = _step_body(model, g)
+    lt = location_ctype(model)[0]
+    sub = max(1, min(CHECK_BLOCK, OLD_BYTES // (max(na, 1) * int(lt[3:-2]) // 8)))
+    def count(a: str, b: str) -> str:
+        return f"mv_changes(L, old, k, changes, counts, entered, {a}, {b});" if na else f"(void){a}; (void){b};"
+
     st = ["long mv_run(long i0, long n, const double *S, void **ctx, long flags, long *err, double *out) {",
           *unpack,
           "    const int stats = (flags & 2) != 0;",
+          f"    const int pf = stats && n >= {PREFETCH_MIN_ENVS};",
           "    long bad = -1;",
-          f"    int64_t ev_env[{STINT_EVENTS}]; int32_t ev_loc[{STINT_EVENTS}]; long nev = 0;",
+          f"    {lt} old[{sub * max(na, 1)}];  /* the locations of a sub-block before its step */",
           f"    for (long b0 = i0; b0 < n; b0 += {CHECK_BLOCK}) {{",
           f"    const long b1 = b0 + {CHECK_BLOCK} < n ? b0 + {CHECK_BLOCK} : n;",
           "    if (flags & 1) {  /* check a block (its rows stay in cache), then step it */",
           "        const long b = mv_check(b0, b1, n, S, P, fresh);",
           "        if (b >= 0) return -1 - b;",
           "    }",
-          "    for (long i = b0; i < b1; i++) {"]
+          f"    for (long c0 = b0; c0 < b1; c0 += {sub}) {{",
+          f"    const long c1 = c0 + {sub} < b1 ? c0 + {sub} : b1;",
+          f"    if (stats) memcpy(old, L + c0 * {na}, (size_t)(c1 - c0) * {na} * sizeof({lt}));",
+          "    for (long i = c0; i < c1; i++) {"]
     st += env_head
-    st += [f"        const int32_t o{ai} = L[i * {na} + {ai}]; int32_t L{ai} = o{ai};" for ai in range(na)]
+    st += [f"        int32_t L{ai} = L[i * {na} + {ai}];" for ai in range(na)]
     for i, kind in enumerate(kinds):
         st.append(f"        {kind} v{i} = {'B' if kind == 'int' else 'V'}[{row[i]} * n + i];")
     st += [f"        double c{i} = C[{i} * n + i];" for i in range(nc)]
@@ -413,7 +563,7 @@ def c_source(model: Model) -> str:
     st.append("        double R_;")
     st += body
     st += ["        if (e) {  /* state of env i not written */",
-           "            if (nev) mv_stints(n, k, changes, counts, entered, ev_env, ev_loc, nev);",
+           f"            if (stats) {{ {count('c0', 'i')} }}",
            "            err[0] = i; return e;", "        }"]
     st += [f"        L[i * {na} + {ai}] = L{ai};" for ai in range(na)]
     for i, kind in enumerate(kinds):
@@ -428,34 +578,18 @@ def c_source(model: Model) -> str:
            "        const int64_t ki = k[i] + 1;",
            "        k[i] = ki;",
            "        if (!isfinite(R_) && bad < 0) bad = i;",
+           *_prefetch_rows(na, ncol),
            "        if (stats) {"]
     st += [f"            sums[i * {na + 1} + {ai}] += r{ai};" for ai in range(na)]
     st.append(f"            sums[i * {na + 1} + {na}] += R_;")
-    # a location change is recorded (env and automaton, old location: sequential
-    # writes to a small buffer in L1) and counted after the block, where the
-    # read-modify-writes of changes, entered and counts (in memory at large N) are
-    # independent of each other and overlap, instead of stalling the step
-    st += [f"            ev_env[nev] = i * {na} + {ai}; ev_loc[nev] = OFF[{ai}] + o{ai}; nev += L{ai} != o{ai};"
-           for ai in range(na)]  # written always, kept if the location changed: no branch
-    st += [f"            if (nev > {STINT_EVENTS - na}) {{",
-           "                mv_stints(n, k, changes, counts, entered, ev_env, ev_loc, nev); nev = 0;", "            }",
-           "        }", "        (void)fr;", "    }",
-           "    if (nev) { mv_stints(n, k, changes, counts, entered, ev_env, ev_loc, nev); nev = 0; }",
-           "    }",
+    # location changes are counted after each sub-block, from its locations before
+    # and after the step (mv_changes), not recorded per env in the step
+    st += ["        }", "        (void)fr;", "    }",
+           f"    if (stats) {{ {count('c0', 'c1')} }}",
+           "    }", "    }",
            "    (void)P; (void)B; (void)V; (void)C; (void)changes; (void)counts; (void)entered; (void)sums;",
            f"    if (bad >= 0) {{ err[0] = bad; return {ERR_NONFINITE}; }}", "    return 0;", "}"]
-    stints = [f"static const int32_t OFF[{max(na, 1)}] = {{{', '.join(str(o) for o in offsets) or '0'}}};",
-              "/* count the recorded location changes: a stint of location ev_loc (column of",
-              "   counts) ends in env-automaton ev_env at step k */",
-              "static void mv_stints(long n, const int64_t *k, int64_t *changes, int64_t *counts,",
-              "                      int64_t *entered, const int64_t *ev_env, const int32_t *ev_loc, long nev) {",
-              "    for (long j = 0; j < nev; j++) {",
-              f"        const int64_t x = ev_env[j]; const long i = x / {max(na, 1)};",
-              "        changes[x] += 1;",
-              f"        counts[i * {max(ncol, 1)} + ev_loc[j]] += k[i] - entered[x];",
-              "        entered[x] = k[i];",
-              "    }",
-              "}"]
+    stints = _change_counter(na, ncol, offsets, lt)
     helpers = "".join(_pow_helper(k) for k in sorted(g.powers))
     return (_PRELUDE + helpers + "\n".join(tables) + "\n\n" + "\n".join(chk) + "\n\n"
             + "\n".join(stints) + "\n\n" + "\n".join(st) + "\n")

@@ -686,6 +686,9 @@ class _Importer:
         guards: list = []
         for t in self._edges(env):
             src = t.ref("source")
+            if src not in locs or t.ref("target") not in locs:
+                raise UppaalError("a transition to or from an unknown location (branchpoints are not supported)",
+                                  t.pos)
             sel_vars = {n: (self._constant(lo, "a select bound"), self._constant(hi, "a select bound"))
                         for n, lo, hi, _pos in parsed(t.label("select"), clike.parse_select, [])}
             sync = self._sync(t)
@@ -715,14 +718,14 @@ class _Importer:
             guard = t.label("guard")
             if guard is not None and guard.text.strip():
                 self._env_guard(guard, sel_vars, t)
-        self.channels = self._channel_order(emitting)
+        self.channels = self._channel_order()
         if not self.channels:
             raise UppaalError(f"environment {env.name} emits no channel", env.pos)
         if sampling_note:
             self.notes.append("the environment assigns signals on the edge that emits the step: UPPAAL evaluates "
                               "the receivers' guards before that update (on the previous values); movemo reads this "
                               "step's values, the intent of the paper's Fig. 1")
-        self._post_step_locations(env, emitting, names)
+        self._post_step_locations(locs, emitting, names)
         self._finish_signals()
         self._choose_dt(step_clock, period)
 
@@ -867,38 +870,43 @@ class _Importer:
             self.tr.want_bool(v, a.pos, "an environment guard")
             self.assumptions.append((v, a.pos))
 
-    def _channel_order(self, emitting) -> list[str]:
-        out, seen_locs, stack = [], set(), [self.env_init]
+    def _env_reach(self, starts: list[str], follow: Callable[[XNode], bool]) -> list[str]:
+        """The environment locations reachable from ``starts`` along the edges ``follow``
+        accepts: depth first, edges in file order (ids, in the order visited)."""
         by_src: dict[str, list[XNode]] = {}
         for t in self._edges(self.env):
             by_src.setdefault(t.ref("source"), []).append(t)
-        while stack:  # depth first from the initial location, edges in file order
+        seen: dict[str, None] = {}
+        stack = list(reversed(starts))
+        while stack:
             lid = stack.pop()
-            if lid in seen_locs:
-                continue
-            seen_locs.add(lid)
-            for t in by_src.get(lid, []):
-                s = self._sync(t)
-                if s and s[0] not in out:
-                    out.append(s[0])
-            stack.extend(reversed([t.ref("target") for t in by_src.get(lid, [])]))
+            if lid not in seen:
+                seen[lid] = None
+                stack.extend(reversed([t.ref("target") for t in by_src.get(lid, []) if follow(t)]))
+        return list(seen)
+
+    def _channel_order(self) -> list[str]:
+        """The step channels in the order the environment first emits them from its initial location."""
+        out: list[str] = []
+
+        def note(t: XNode) -> bool:  # called once per edge of each location, as it is visited
+            s = self._sync(t)
+            if s and s[0] not in out:
+                out.append(s[0])
+            return True
+
+        self._env_reach([self.env_init], note)
         return out
 
-    def _post_step_locations(self, env: _Proc, emitting, names) -> None:
+    def _post_step_locations(self, locs: dict[str, XNode], emitting, names) -> None:
+        """The locations the environment rests in after the last stage (committed ones passed through)."""
+        def passes(t: XNode) -> bool:
+            return (self._sync(t) is None and t.label("select") is None
+                    and locs[t.ref("source")].find("committed") is not None)
+
         last = self.channels[-1]
-        frontier = [t.ref("target") for ch, t in emitting if ch == last]
-        locs = {l.attrib.get("id"): l for l in env.template.findall("location")}
-        seen = set()
-        while frontier:
-            lid = frontier.pop()
-            if lid in seen:
-                continue
-            seen.add(lid)
-            for t in self._edges(env):
-                if t.ref("source") == lid and self._sync(t) is None and \
-                        t.label("select") is None and locs[lid].find("committed") is not None:
-                    frontier.append(t.ref("target"))
-        self.env_post_locs = {names[l] for l in seen if locs[l].find("committed") is None
+        passed = self._env_reach([t.ref("target") for ch, t in emitting if ch == last], passes)
+        self.env_post_locs = {names[l] for l in passed if locs[l].find("committed") is None
                               and locs[l].find("urgent") is None}
 
     def _finish_signals(self) -> None:

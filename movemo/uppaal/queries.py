@@ -8,7 +8,7 @@ import re
 from movemo.errors import SourcePos
 from movemo.lang.expr import REAL, AutoReward, Expr, Var, children, rebuild
 from movemo.uppaal.clike import UppaalError, parse_c_expression
-from movemo.uppaal.translate import Translator, movemo_text
+from movemo.uppaal.translate import FALSE, TRUE, Translator, Val, movemo_text
 
 __all__ = ["parse_query_file", "translate_query", "LIVENESS_NOTE"]
 
@@ -51,8 +51,8 @@ def translate_query(imp, text: str, pos: SourcePos) -> str:
     if arrow >= 0:
         if _QUERY.match(text) or _BOUND.match(text):
             raise UppaalError("--> takes two state formulas, not A[]/E<>/A<>/E[]/sup/inf queries", pos)
-        left = _formula(imp, text[:arrow], pos, 0, "the left side of -->")
-        right = _formula(imp, text[arrow + 3:], pos, arrow + 3, "the right side of -->")
+        left = movemo_text(_formula(imp, text[:arrow], pos, 0, "the left side of -->"))
+        right = movemo_text(_formula(imp, text[arrow + 3:], pos, arrow + 3, "the right side of -->"))
         _note_liveness(imp, "-->")
         return f"{left} --> {right}"
     b = _BOUND.match(text)
@@ -68,14 +68,21 @@ def translate_query(imp, text: str, pos: SourcePos) -> str:
     kind = re.sub(r"\s", "", m.group(1))
     if kind in ("A<>", "E[]"):
         _note_liveness(imp, kind)
-    return f"{kind} {_formula(imp, text[m.end():], pos, m.end(), 'a query')}"
+    return f"{kind} {movemo_text(_formula(imp, text[m.end():], pos, m.end(), 'a query'))}"
 
 
-def _formula(imp, body: str, pos: SourcePos, col: int, what: str, want_bool: bool = True) -> str:
-    """A UPPAAL state formula (or, with ``want_bool`` False, a number) as movemo text."""
+def _formula(imp, body: str, pos: SourcePos, col: int, what: str, want_bool: bool = True,
+             env_true: bool = False) -> Expr:
+    """A UPPAAL state formula (or, with ``want_bool`` False, a number) as a movemo tree;
+    with ``env_true`` every environment location reads as ``true``."""
     if not body.strip():
         raise UppaalError(f"{what} is empty", pos.shifted(0, col))
-    tr = Translator(imp._lookup, imp.member)
+    member = imp.member
+    if env_true:
+        def member(proc: str, fld: str, at: SourcePos) -> Val:
+            return TRUE if imp.env is not None and proc == imp.env.name and fld in imp.env_locs \
+                else imp.member(proc, fld, at)
+    tr = Translator(imp._lookup, member)
     v = tr.expr(parse_c_expression(body, pos.shifted(0, col)), None, None, query=True)
     if want_bool:
         tr.want_bool(v, pos, what)
@@ -83,7 +90,7 @@ def _formula(imp, body: str, pos: SourcePos, col: int, what: str, want_bool: boo
         raise UppaalError(f"{what} must be a number, got a formula",
                           pos.shifted(0, col + len(body) - len(body.lstrip())))
     # r_X is X's reward after every step: say so
-    return movemo_text(_as_rewards(v.expr, imp.reward_variables()))
+    return _as_rewards(v.expr, imp.reward_variables())
 
 
 def _as_rewards(e: Expr, reward_vars: dict[str, str]) -> Expr:
@@ -101,25 +108,14 @@ def _bound(imp, text: str, b: re.Match, pos: SourcePos) -> str:
         raise UppaalError(f"{kind}: with a list of expressions: movemo's {kind} takes one expression "
                           f"(write one {kind} query per expression)",
                           pos.shifted(0, b.end() + len(expr) - len(expr.lstrip())))
-    e = _formula(imp, expr, pos, b.end(), f"the expression of {kind}:", want_bool=False)
-    pred = b.group("pred")
-    cond = "true" if pred is None else _formula(imp, pred, pos, b.start("pred"), f"the condition of {kind}")
-    if cond == "false" and _false_by_environment(imp, pred, pos, b.start("pred")):
-        # it names only in-between states (Env.Sampled ...): no step; a literal `false` is fine
+    e = movemo_text(_formula(imp, expr, pos, b.end(), f"the expression of {kind}:", want_bool=False))
+    pred, col = b.group("pred"), b.start("pred")
+    cond = TRUE.expr if pred is None else _formula(imp, pred, pos, col, f"the condition of {kind}")
+    if cond == FALSE.expr and _formula(imp, pred, pos, col, "the condition", env_true=True) != FALSE.expr:
+        # false only by the environment locations it names (Env.Sampled ...): no step; a literal `false` is fine
         raise UppaalError(f"the condition of {kind} holds in no post-step state (it names an environment "
-                          "location other than the one after a step)", pos.shifted(0, b.start("pred")))
-    return f"{kind}: {e}" if cond == "true" else f"{kind}{{{cond}}}: {e}"
-
-
-def _false_by_environment(imp, pred: str, pos: SourcePos, col: int) -> bool:
-    """Whether ``pred`` is false only because of the environment locations it names."""
-    env = getattr(getattr(imp, "env", None), "name", None)
-    if env is None:
-        return True
-    without = re.sub(rf"(?<![.\w]){re.escape(env)}\s*\.\s*\w+", "true", pred)
-    if without == pred:
-        return True
-    return _formula(imp, without, pos, col, "the condition") != "false"
+                          "location other than the one after a step)", pos.shifted(0, col))
+    return f"{kind}: {e}" if cond == TRUE.expr else f"{kind}{{{movemo_text(cond)}}}: {e}"
 
 
 def _top_level(text: str, token: str, opens: str = "([{", closes: str = ")]}") -> int:

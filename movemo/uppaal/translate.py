@@ -358,11 +358,8 @@ class Translator:
     def _arguments(self, sym: Sym, n: clike.CallE, proc, st: SymbolicState | None, query: bool) -> list[Val]:
         """The arguments of a call of a model function, translated and typed as its parameters."""
         f = sym.fn
-        if len(n.args) != len(f.params):
+        if len(n.args) != len(_by_value(f)):
             self.fail(f"function {f.name} takes {len(f.params)} argument(s), got {len(n.args)}", n.pos)
-        for p in f.params:
-            if p.ref:
-                self.fail(f"reference parameter &{p.name} of {f.name} is not supported", p.pos)
         return [self._coerce(self.expr(a, proc, st, query), p.type.base, a.pos, f"parameter {p.name} of {f.name}")
                 for a, p in zip(n.args, f.params)]
 
@@ -370,9 +367,7 @@ class Translator:
         """Run a function symbolically on its parameters (named ``param_names`` in movemo)."""
         f = sym.fn
         inner = SymbolicState()
-        for p, name in zip(f.params, param_names):
-            if p.ref:
-                self.fail(f"reference parameter &{p.name} of {f.name} is not supported", p.pos)
+        for p, name in zip(_by_value(f), param_names):
             if p.type.base not in _TYPES:
                 self.fail(f"parameter {p.name} of {f.name} has unsupported type {p.type.base}", p.pos)
             inner.vars[p.name] = Val(ex.Var(name, ty=_TYPES[p.type.base]), len(name))
@@ -529,6 +524,14 @@ class Translator:
     def _coerce_target(self, name: str, v: Val, e, proc, st: SymbolicState) -> Val:
         ty = st.vars[name].ty if name in st.locals else self.known(name, proc, e.pos).ty
         return self._coerce(v, {INT: "int", REAL: "double", BOOL: "bool"}[ty], e.pos, name)
+
+
+def _by_value(f: clike.FuncDef) -> tuple:
+    """A function's parameters, all by value (movemo has no references to pass)."""
+    for p in f.params:
+        if p.ref:
+            raise UppaalError(f"reference parameter &{p.name} of {f.name} is not supported", p.pos)
+    return f.params
 
 
 def _merge_bool(c: Val, a: Val, b: Val) -> Val:

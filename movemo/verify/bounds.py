@@ -19,6 +19,13 @@ Where φ holds at no explored step, ``E<> φ`` decides: ``unreachable`` (proved)
 answer ``unreachable`` (the set of steps is empty: there is no value), a witness deeper
 than the explored depth extends the exploration to it.
 
+Where the candidate is an optimum of the relaxation (or of an unrolling that
+over-approximates ``exp``, ``sin``, ...) and 2 or 3 fails, the largest value simulated runs
+reach is the next candidate (a relaxation's bound is rarely reached by any step). Before an
+``unknown``, a short search for a run on which ``e`` or φ is undefined (a division by zero)
+looks for SPEC 6's model error: each bound's counterexample may climb towards it (``1 / x``
+as ``x`` nears 0) while no safety check on the way meets it.
+
 Only a value that passed 2 and 3 is reported (``proved``, with ``value``,
 ``value_exact`` and ``attained``); otherwise the result is ``unknown`` and its reason
 says which bound is known (a value reached, or a bound not shown tight): a bound that
@@ -184,11 +191,42 @@ def check_bound(model: Model, prop: Property, options: VerifyOptions, lemmas: Le
     SPEC 6) is the answer: ``unknown (model error: ...)`` with that run, exit status 2."""
     budget = budget or Budget(options.timeout)
     try:
-        return _check_bound(model, prop, options, lemmas, budget)
+        out = _check_bound(model, prop, options, lemmas, budget)
+        if out.verdict == Verdict.UNKNOWN and out.model_error is None:
+            _undefined_step(model, prop, options, lemmas, budget)
+        return out
     except _ModelError as e:
         r = e.result
         return dataclasses.replace(r, query=prop.text, line=prop.line, engine="optimize", seconds=budget.elapsed(),
                                    description=prop.description, value=None, attained=None)
+
+
+UNDEFINED_DEPTH = 4    # [steps] of the last search for an undefined step, before ``unknown``
+UNDEFINED_SECONDS = 1.5  # [s] at most, of it
+
+
+def _undefined_step(model: Model, prop: Property, options: VerifyOptions, lemmas: Lemmas, budget: Budget) -> None:
+    """Before ``unknown``: a run on which the objective (or φ) is undefined, a division by
+    zero (4000113: ``sup: A2.reward`` with ``s2 ** (-1)``, ``s2`` in ``[0, 0.45]``; each bound's
+    counterexample goes higher as ``s2`` nears 0, and ``s2 = 0`` ends the run). The bounds'
+    safety checks never meet it: a defined run violates each bound first. Raises
+    :class:`_ModelError` with the run (SPEC 6: it is the answer) where the exact reference
+    semantics reaches the error on it (:func:`movemo.verify.engines._model_error_search`)."""
+    from movemo.verify.engines import _model_error_search, _Search
+
+    seconds = min(UNDEFINED_SECONDS, budget.left())
+    if options.semantics == "float64" or seconds <= 0.01:
+        return
+    e = prop.target
+    assert e is not None  # the parser gives every sup/inf its expression
+    body = _and(prop.body, Binary("==", e, e, ty=BOOL))
+    inner = budget.capped(seconds)
+    search = _Search(model, Property("A[]", body, f"A[] {to_text(body)}"), options, lemmas, inner)
+    search.full_budget = inner
+    search.bmc_depth_done = min(options.depth, UNDEFINED_DEPTH)  # (how deep it looks, with no max_depth)
+    found = _model_error_search(search, seconds)
+    if found is not None:
+        raise _ModelError(found)
 
 
 def _check_bound(model: Model, prop: Property, options: VerifyOptions, lemmas: Lemmas,
@@ -260,10 +298,42 @@ def _check_bound(model: Model, prop: Property, options: VerifyOptions, lemmas: L
                 break
             continue
         if r.verdict != Verdict.PROVED:
-            return _unproved(prop, budget, sign, v, attained, f"no proof that it bounds every step: {r.reason}")
-        return _tighten(model, prop, options, lemmas, budget, ex, sign, v, attained, at, r.engine)
+            why = f"no proof that it bounds every step: {r.reason}"
+            if not _relaxed(ex):
+                return _unproved(prop, budget, sign, v, attained, why)
+            # (no step is known to reach an optimum of the relaxation: what runs reach, if anything)
+            return _relaxed_runs(model, prop, options, lemmas, budget, ex, sign, objective, settle=True) or \
+                _result(prop, Verdict.UNKNOWN, "optimize", budget,
+                        f"the optimum {_fmt(v)} is of over-approximated functions (no step shown to reach it); {why}")
+        out = _tighten(model, prop, options, lemmas, budget, ex, sign, v, attained, at, r.engine)
+        if out.verdict == Verdict.UNKNOWN and out.model_error is None:
+            return _relaxed_runs(model, prop, options, lemmas, budget, ex, sign, objective) or out
+        return out
     return _result(prop, Verdict.UNKNOWN, "optimize", budget,
                    unknown or "the optimum kept growing with the depth (no bound found)")
+
+
+def _relaxed(ex: _Explorer) -> bool:
+    """Whether ``ex``'s optimum is of an over-approximation (a bound, not a value any step reaches)."""
+    return ex.enc.linear or ex.u.approximated
+
+
+def _relaxed_runs(model, prop, options, lemmas, budget, ex, sign, objective, settle: bool = False
+                  ) -> QueryResult | None:
+    """The candidate came from the linear relaxation (``sqrt(x) >= 0``, ``sin <= 1``): a bound,
+    rarely the value (4000139: ``0.1`` bounds ``0.1 - sqrt(10 s0) + ...``, no step reaches it).
+    The same where the unrolling over-approximates ``exp``, ``sin``, ... (4000444: the chord
+    of ``exp`` on ``[-20, 5]`` makes ``0.1 * exp(s0)`` reach ``0.1 e^5``). The runs' extreme
+    (:func:`_from_runs`) is then the candidate: proved and replayed, or bracketed, it is the
+    answer; None (keep the first answer) otherwise, and where the optimum was exact (its
+    value is then the candidate already). ``settle``: an ``unknown`` from the runs too (its
+    ``sup >= v (reached)`` is of a replayed run; there is no better answer to keep)."""
+    if not _relaxed(ex) or budget.left() <= 0:
+        return None
+    ran = _from_runs(model, prop, options, lemmas, budget, sign, objective)
+    if ran is None or (not settle and ran.verdict == Verdict.UNKNOWN and ran.model_error is None):
+        return None
+    return ran
 
 
 RUN_SECONDS = 1.0  # [s] at most, of simulated runs for a candidate where Optimize gives up

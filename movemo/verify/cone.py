@@ -26,10 +26,10 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
 
-from movemo.lang.expr import Expr, reads
+from movemo.lang.expr import BOOL, At, Expr, reads
 from movemo.lang.model import Automaton, Model
 
-__all__ = ["Cone", "cone_of", "value_cone", "with_environment", "total_in_cone"]
+__all__ = ["Cone", "cone_of", "components", "value_cone", "with_environment", "total_in_cone"]
 
 
 @dataclass(frozen=True)
@@ -149,6 +149,48 @@ def cone_of(model: Model, exprs: Iterable[Expr], everything: bool = False) -> Co
     cone = Cone(frozenset(autos), frozenset(vars_), frozenset(clocks), frozenset(sigs), chosen,
                 frozenset(prev | aprev), frozenset(autos))
     return replace(cone, total=total_in_cone(model, cone))
+
+
+def components(model: Model) -> list[Cone]:
+    """The model's automata split into independent parts: the cones of automata that share
+    nothing (no automaton of one reads or writes what another's reads or writes; they may
+    read the same signals), one :class:`Cone` each, in the order of their first automaton.
+
+    What holds inductively for the step of one part holds for the whole model's (the
+    part's step is the model's, sliced exactly, with fewer assumptions): so the lemmas
+    can be derived part by part, each on a small encoding.
+    """
+    cones = [cone_of(model, [At(a.name, a.initial, ty=BOOL)]) for a in model.automata]
+    parent = list(range(len(cones)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    owner: dict[tuple[str, str], int] = {}
+    for i, c in enumerate(cones):
+        for item in ([("a", n) for n in c.automata] + [("v", n) for n in c.variables]
+                     + [("c", n) for n in c.clocks]):
+            j = owner.setdefault(item, i)
+            parent[root(i)] = root(j)
+    groups: dict[int, list[Cone]] = {}
+    for i, c in enumerate(cones):
+        groups.setdefault(root(i), []).append(c)
+    return [_union(model, parts) for parts in groups.values()]
+
+
+def _union(model: Model, parts: list[Cone]) -> Cone:
+    """The cone of several cones' automata together (with the assumptions of their signals)."""
+    sigs = frozenset().union(*(c.signals for c in parts))
+    chosen, aprev = _assumptions(model, set(sigs))
+    return Cone(frozenset().union(*(c.automata for c in parts)),
+                frozenset().union(*(c.variables for c in parts)),
+                frozenset().union(*(c.clocks for c in parts)),
+                sigs | frozenset().union(*(reads(model.assumptions[i]).all_signals for i in chosen)),
+                chosen, frozenset().union(*(c.prev_signals for c in parts)) | frozenset(aprev),
+                frozenset().union(*(c.rewards for c in parts)))
 
 
 def value_cone(model: Model, exprs: Iterable[Expr]) -> Cone:

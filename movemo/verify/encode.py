@@ -440,6 +440,67 @@ def _is_const(t) -> bool:
     return z3.is_rational_value(t) or z3.is_int_value(t) or z3.is_algebraic_value(t)
 
 
+#: how many definitions deep an interval follows symbols (each step's state is one more:
+#: deeper, the bound is "none", which is sound, and the recursion stays short)
+DEF_DEPTH = 4
+
+_ARITH = (z3.Z3_OP_UMINUS, z3.Z3_OP_ADD, z3.Z3_OP_SUB, z3.Z3_OP_MUL, z3.Z3_OP_DIV)
+_FLIP = {z3.Z3_OP_LE: z3.Z3_OP_GE, z3.Z3_OP_LT: z3.Z3_OP_GT, z3.Z3_OP_GE: z3.Z3_OP_LE,
+         z3.Z3_OP_GT: z3.Z3_OP_LT, z3.Z3_OP_EQ: z3.Z3_OP_EQ}
+_NEGATE = {z3.Z3_OP_LE: z3.Z3_OP_GT, z3.Z3_OP_LT: z3.Z3_OP_GE, z3.Z3_OP_GE: z3.Z3_OP_LT, z3.Z3_OP_GT: z3.Z3_OP_LE}
+
+
+def _xmul(a, b):
+    """``a * b`` of interval ends, ``0 * inf == 0`` (an end at 0 multiplies finite values only)."""
+    if a == 0 or b == 0:
+        return Fraction(0)
+    return a * b
+
+
+def _constant(t) -> Fraction | None:
+    """The value of a number term (``ToReal(5)`` too: integer constants in real contexts)."""
+    if z3.is_app_of(t, z3.Z3_OP_TO_REAL):
+        t = t.children()[0]
+    return value_of(t) if _is_rational(t) else None
+
+
+def _compared(c) -> list:
+    """The terms a condition compares (under ``Not`` and ``And``)."""
+    while z3.is_not(c):
+        c = c.children()[0]
+    if z3.is_and(c):
+        return [x for d in c.children() for x in _compared(d)]
+    return c.children() if z3.is_app(c) else []
+
+
+def _narrowed(ctx: tuple, c, holds: bool) -> tuple:
+    """``ctx`` plus what ``c`` (``holds``) or its negation says of a term compared with a
+    constant (``x <= 3``, ``Not(2 > x)``, conjunctions of them); other conditions add nothing."""
+    while z3.is_not(c):
+        c, holds = c.children()[0], not holds
+    if z3.is_and(c) and holds:
+        for d in c.children():
+            ctx = _narrowed(ctx, d, True)
+        return ctx
+    if not z3.is_app(c) or c.num_args() != 2:
+        return ctx
+    k = c.decl().kind()
+    if k not in _FLIP:
+        return ctx
+    x, y = c.children()
+    vx, v = _constant(x), _constant(y)
+    if vx is not None and v is None:
+        x, v, vx, k = y, vx, None, _FLIP[k]
+    if v is None or vx is not None:
+        return ctx
+    if not holds:
+        if k not in _NEGATE:
+            return ctx  # x != v: no interval
+        k = _NEGATE[k]
+    lo, hi = (v, math.inf) if k in (z3.Z3_OP_GE, z3.Z3_OP_GT) else (-math.inf, v) if k != z3.Z3_OP_EQ else (v, v)
+    return ctx + ((x.get_id(), lo, hi),)
+
+
 class Encoder:
     """Builds Z3 terms for a model (or a cone-of-influence slice of it).
 
@@ -480,6 +541,9 @@ class Encoder:
         # under a reused id belonged to another term (2 + x got the [0, 2e-6] of x + y
         # and proved a false A[])
         self._iv: dict[int, tuple[Any, tuple[Fraction, Fraction] | None]] = {}
+        self._hb: dict[int, tuple[Any, tuple[Any, Any]]] = {}  # :meth:`_bounds` without a context
+        self._defs: dict[int, tuple[Any, Any]] = {}  # reals: symbol id -> (symbol, its definition)
+        self._def_depth = 0  # definitions being followed now (at most DEF_DEPTH: a deep unrolling's chain)
         # float64 mode: (automaton, location index) -> the reward's bounds there, valid at every
         # step from a lemma state (movemo.verify.float64.reward_bounds; set by the engines)
         self.reward_bounds: dict[tuple[str, int], tuple[Fraction, Fraction]] = {}
@@ -631,14 +695,22 @@ class Encoder:
         if old is not None:
             lo, hi = max(lo, old[0]), min(hi, old[1])
         self._iv[t.get_id()] = (t, (lo, hi))
+        self._hb.pop(t.get_id(), None)
 
     def define(self, sym, value) -> Any:
         """``sym == value`` (a post-state symbol's definition); in float64 mode ``sym``
-        gets ``value``'s interval."""
-        if self.float64 and not z3.is_bool(sym):
+        gets ``value``'s interval (the error constants need it); in the reals the
+        definition is kept and followed only where an interval is asked for (by
+        :meth:`_closed_bound`: ``sin(A.reward + A.reward)`` with a constant reward 5 gets
+        sin(10), not [-1, 1]): computing it for every definition tripled the encoding time."""
+        if z3.is_bool(sym):
+            return sym == value
+        if self.float64:
             iv = self.interval(value)
             if iv is not None:
                 self.note_interval(sym, *iv)
+        else:
+            self._defs[sym.get_id()] = (sym, value)
         return sym == value
 
     def interval(self, t) -> tuple[Fraction, Fraction] | None:
@@ -653,22 +725,79 @@ class Encoder:
         return out
 
     def _interval(self, t) -> tuple[Fraction, Fraction] | None:
-        if _is_rational(t):
-            v = value_of(t)
+        lo, hi = self._bounds(t, (), {})
+        if lo > hi or not (isinstance(lo, Fraction) and isinstance(hi, Fraction)):
+            return None  # unbounded on a side (or contradictory noted facts: claim nothing)
+        return (lo, hi)
+
+    def _bounds(self, t, ctx: tuple, memo: dict) -> tuple[Any, Any]:
+        """Bounds of ``t`` where the ``If`` conditions in ``ctx`` hold: ``(lo, hi)`` with
+        ``-inf``/``inf`` for a missing side and ``lo > hi`` for an infeasible context.
+
+        Path-sensitive so that ``clamp`` (an ``If`` over its own argument) bounds an
+        unbounded argument: the branch that returns ``x`` in ``If(lo > x, lo, x)`` runs
+        only where ``x >= lo``. ``ctx`` holds ``(term id, lo, hi)`` facts from the
+        comparisons with constants on the path to ``t`` (strict ones taken as closed:
+        a superset, hence sound); an infeasible branch adds nothing to its ``If``'s hull."""
+        key = (t.get_id(), ctx)
+        if key in memo:
+            return memo[key]
+        if not ctx and key[0] in self._hb:  # context-free bounds persist (terms grow by unrolling)
+            return self._hb[key[0]][1]
+        hit = self._iv.get(t.get_id())
+        known = None if hit is None else hit[1]
+        if known is not None and not ctx:
+            out: tuple[Any, Any] = known
+        else:
+            out = self._structural(t, ctx, memo)
+            if known is not None:
+                out = (max(out[0], known[0]), min(out[1], known[1]))
+        tid = t.get_id()
+        for i, lo, hi in ctx:
+            if i == tid:
+                out = (max(out[0], lo), min(out[1], hi))
+        memo[key] = out
+        if not ctx:
+            self._hb[tid] = (t, out)
+        return out
+
+    def _structural(self, t, ctx: tuple, memo: dict) -> tuple[Any, Any]:
+        v = _constant(t)
+        if v is not None:
             return (v, v)
-        if z3.is_const(t):  # a symbol nothing bounds
-            return None
+        if z3.is_const(t):  # a symbol: its definition's bounds, or nothing bounds it
+            d = self._defs.get(t.get_id())
+            if d is None or self._def_depth >= DEF_DEPTH:
+                return (-math.inf, math.inf)
+            self._def_depth += 1
+            try:
+                return self._bounds(d[1], (), memo)
+            finally:
+                self._def_depth -= 1
         k = t.decl().kind()
         kids = t.children()
         if k == z3.Z3_OP_ITE:
-            a, b = self.interval(kids[1]), self.interval(kids[2])
-            return None if a is None or b is None else (min(a[0], b[0]), max(a[1], b[1]))
+            c = kids[0]
+            live = []
+            for branch, holds in ((kids[1], True), (kids[2], False)):
+                inner = _narrowed(ctx, c, holds)
+                facts = {i for i, _, _ in inner[len(ctx):]}
+                if any(self._bounds(x, inner, memo)[0] > self._bounds(x, inner, memo)[1]
+                       for x in _compared(c) if x.get_id() in facts):
+                    continue  # the condition contradicts its subject's bounds: a dead branch
+                iv = self._bounds(branch, inner, memo)
+                if iv[0] <= iv[1]:
+                    live.append(iv)
+            if not live:
+                return (math.inf, -math.inf)
+            return (min(iv[0] for iv in live), max(iv[1] for iv in live))
         if k == z3.Z3_OP_TO_REAL:
-            return self.interval(kids[0])
-        got = [self.interval(c) for c in kids]
-        ivs = [iv for iv in got if iv is not None]
-        if len(ivs) != len(got):
-            return None
+            return self._bounds(kids[0], ctx, memo)
+        if k not in _ARITH:
+            return (-math.inf, math.inf)
+        ivs = [self._bounds(c, ctx, memo) for c in kids]
+        if any(iv[0] > iv[1] for iv in ivs):
+            return (math.inf, -math.inf)
         if k == z3.Z3_OP_UMINUS:
             return (-ivs[0][1], -ivs[0][0])
         if k == z3.Z3_OP_ADD:
@@ -681,16 +810,16 @@ class Encoder:
         if k == z3.Z3_OP_MUL:
             lo, hi = ivs[0]
             for iv in ivs[1:]:
-                ps = [lo * iv[0], lo * iv[1], hi * iv[0], hi * iv[1]]
+                ps = [_xmul(lo, iv[0]), _xmul(lo, iv[1]), _xmul(hi, iv[0]), _xmul(hi, iv[1])]
                 lo, hi = min(ps), max(ps)
             return (lo, hi)
         if k == z3.Z3_OP_DIV and len(ivs) == 2:
             (alo, ahi), (blo, bhi) = ivs
-            if blo <= 0 <= bhi:
-                return None
+            if blo <= 0 <= bhi or not (isinstance(blo, Fraction) and isinstance(bhi, Fraction)):
+                return (-math.inf, math.inf)
             ps = [alo / blo, alo / bhi, ahi / blo, ahi / bhi]
             return (min(ps), max(ps))
-        return None
+        return (-math.inf, math.inf)
 
     def _libm(self, st: StepTerms, fn: str, a):
         """In float64 mode: libm's ``fn(a)`` on a float64 argument ``a``: computed as the
@@ -766,13 +895,21 @@ class Encoder:
         ``sqrt(1e-9) + 1e-9``, or one over this step's signals, which the environment keeps
         in their ranges: ``exp(s)`` <= ``exp(hi)``), for a monotone ``fn`` or a point: the
         values at the ends to 40 digits, rounded outward, as a fact and as ``y``'s interval
-        (so an expression over it is bounded too). None where there is none to give."""
+        (so an expression over it is bounded too); for cos and sin the ends' values and
+        the extremes (+-1) whose points may lie inside (``cos(s - 2.5)`` for s in [0, 1e-9]
+        is within 1e-9 of cos(2.5), where the Taylor lemmas allow [-0.5, -0.9]).
+        None where there is none to give."""
         iv = None if self.float64 else self.interval(a)  # (float64: intervals from lemmas too)
-        if iv is None or not (fn in transcend.MONOTONE or iv[0] == iv[1]):
+        if iv is None or not (fn in transcend.MONOTONE or iv[0] == iv[1] or fn in transcend.PERIODIC):
             return None
         if (fn == "sqrt" and iv[0] < 0) or (fn == "exp" and iv[1] > transcend.EXP_PIN_MAX):
             return None
-        ends = sorted(transcend._mp(fn, v)[0] for v in iv)
+        if fn in transcend.PERIODIC and iv[0] != iv[1]:  # cos, sin: the ends and the extremes inside
+            ends = transcend.periodic_values(fn, *iv)
+            if ends is None:
+                return None
+        else:
+            ends = sorted(transcend._mp(fn, v)[0] for v in iv)
         eps = max(Fraction(1), abs(ends[0]), abs(ends[-1])) * Fraction(1, 10 ** 40)
         lo, hi = ends[0] - eps, ends[-1] + eps
         self.note_interval(y, lo, hi)
@@ -891,6 +1028,22 @@ class Encoder:
                     if a0 < 0:
                         continue
                 out.append(transcend.local_bound(fn, a, y, a0))
+        return out
+
+    def exact_points(self, m: z3.ModelRef) -> list:
+        """Assumptions ``a == 0`` for the arguments of exp, cos, sin and tanh that are not
+        0 in ``m``: the one rational point where each of them is rational (Lindemann:
+        ``exp(r)`` is transcendental for every rational ``r != 0``), and where the lemmas
+        fix the value exactly. A goal such as ``v * exp(w) == 0.45`` over rational inputs
+        is met only there, so a retry under these (as assumptions, never facts) finds a
+        trace the replay confirms where the refinement near ``m`` cannot."""
+        out = []
+        for fn, pairs in self._trans_args.items():
+            if fn == "sqrt":
+                continue  # rational at every square: pin_transcendental's exact definition covers it
+            for a, _ in pairs:
+                if not _is_const(z3.simplify(a)) and value_of(m.eval(a, model_completion=True)) != 0:
+                    out.append(a == 0)
         return out
 
     def fix_inputs(self, u: Unrolling, signals: Sequence[Mapping[str, Any]]) -> list:

@@ -7,7 +7,11 @@ for ``E<> φ`` the invariant is ``!φ`` (proved: ``unreachable``) and the goal i
     kind(0), bmc(1), kind(1), bmc(2), ... up to the depth bound, then PDR.
 
 (``E<>`` queries first try bmc(1) with a short budget: most witnesses are one step
-long, and kind(0) is then a satisfiable check spent for nothing.)
+long, and kind(0) is then a satisfiable check spent for nothing; where it finds
+none, the simulation gets a short try before kind(0).) A query whose solver gave up,
+or that has run :data:`ERROR_AFTER`, looks for a model error at once and, where it
+finds one, holds it as its answer should the engines, given a little more time, decide
+nothing (Z3's soft timeouts otherwise saw the worker killed before the error was given).
 
 k-induction: from an *arbitrary* state satisfying the derived lemmas (invariants
 proved by Houdini, :mod:`movemo.verify.invariants`), ``k`` steps where the invariant
@@ -36,6 +40,7 @@ get SPEC 6's model error with the run that reaches it (replayed) instead of ``un
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -122,7 +127,8 @@ class _Search:
     details: dict = field(default_factory=dict)
     full_budget: Budget = None    # type: ignore[assignment]  # ``budget`` plus the simulation's reserve
     pools: Any = None             # the simulation's inputs (built on first use)
-    sim_runs: int = 0
+    sim_runs: int = 0             # the simulation's tries after the solvers started (see _bmc_next)
+    sim_seeds: int = 0            # every try, each with a seed of its own
     rationalize_left: float = RATIONALIZE_TOTAL  # [s]
     full_environment: bool = False  # the cone keeps every assumption (see movemo.verify.cone)
 
@@ -444,6 +450,11 @@ class _BMC:
                 out = _bmc_found(s, base.u, m, depth)
                 if out is not None:
                     return out
+                exact = enc.exact_points(m)  # rational inputs meet `x * exp(w) == c` only at w == 0
+                if exact and _check(solver, budget.capped(RATIONALIZE), goal, *exact) == z3.sat:
+                    out = _bmc_found(s, base.u, solver.model(), depth)
+                    if out is not None:
+                        return out
                 pins = enc.pin_transcendental(m)
                 if not pins:
                     break
@@ -723,9 +734,10 @@ def _trace_result(search: _Search, inputs: list[dict], engine: str) -> QueryResu
                        tuple(search.details.items()))
 
 
-def _simulate(search: _Search, seconds: float) -> QueryResult | None:
+def _simulate(search: _Search, seconds: float, early: bool = False) -> QueryResult | None:
     """The falsifier of :mod:`movemo.verify.simulate` for ``seconds`` (its input pools are
-    built once per query); a run it finds is a verdict like a BMC trace."""
+    built once per query); a run it finds is a verdict like a BMC trace. ``early``: a
+    try before the solvers, which leaves the later tries (:func:`_bmc_next`) as they were."""
     from movemo.verify import simulate
 
     seconds = min(seconds, search.full_budget.left())
@@ -734,14 +746,30 @@ def _simulate(search: _Search, seconds: float) -> QueryResult | None:
     t0 = time.monotonic()
     if search.pools is None:
         search.pools = simulate.input_pools(search.model, search.prop.body, t0 + seconds * 0.3)
-    search.sim_runs += 1
+    search.sim_seeds += 1
+    if not early:
+        search.sim_runs += 1
     inputs = simulate.falsify(search.model, search.prop.body, search.prop.kind, SIM_DEPTH * search.options.depth,
-                              seconds - (time.monotonic() - t0), seed=search.options.seed + search.sim_runs,
+                              seconds - (time.monotonic() - t0), seed=search.options.seed + search.sim_seeds,
                               pools=search.pools)
     search.details["simulation"] = search.details.get("simulation", 0.0) + (time.monotonic() - t0)
     if inputs is None:
         return None
     return _trace_result(search, inputs, "simulation")
+
+
+SIM_EARLY = 0.5        # [s] at most (and a tenth of the budget), for the simulation of an E<> query
+#                        whose depth-1 BMC try found no witness (before k-induction's satisfiable checks)
+
+
+def _simulate_early(search: _Search) -> QueryResult | None:
+    """``E<>``: the simulation before k-induction, where BMC's short depth-1 try found no witness.
+
+    k-induction of ``!φ`` is then a satisfiable check more often than not, and one of a
+    nonlinear model took 5 s before the simulation found a witness in 0.35 s (fuzz seed
+    4000384, ``E<> reward <= 1000``). A witness is final (it replays); nothing found
+    costs the query this short try only."""
+    return _simulate(search, min(SIM_EARLY, search.budget.left() / 10), early=True)
 
 
 def _bmc_next(search: _Search, bmc: _BMC, use_sim: bool) -> QueryResult | None:
@@ -865,6 +893,29 @@ def _model_error_search(search: _Search, seconds: float, max_depth: int | None =
     return None
 
 
+ERROR_AFTER = 2.0      # [s] a query that has run this long (or whose solver gave up) looks for a model error ...
+ERROR_HELD_MORE = 2.0  # [s] ... and where it finds one, the engines get at most this much more time
+
+
+def _hold_model_error(search: _Search, budget: Budget) -> QueryResult | None:
+    """A hard query's model error, found while BMC goes on and held as its last answer.
+
+    Where a solver gave up or the query has run :data:`ERROR_AFTER`, the later checks
+    are as hard, and Z3's timeouts are soft: fuzz seed 4000343 (``A[] reward > 0.45``, a
+    reward ``s0 / s0`` undefined at ``s0 = 0`` on step 1) had its worker killed at 20 s
+    while a BMC check overran its limit by 20 s, and the model error that the search
+    after BMC finds in 0.7 s was never given. The error is searched for now (at the
+    depth BMC searched, at least 1); where there is one, the engines get at most
+    :data:`ERROR_HELD_MORE` more (short checks overrun less), and it is the answer only
+    where they give no verdict (the defined runs first, as before)."""
+    if budget.left() <= 0:
+        return None
+    held = _model_error_search(search, min(budget.left(), MODEL_ERROR_TRY / 3))
+    if held is not None:
+        search.budget = search.budget.capped(ERROR_HELD_MORE)
+    return held
+
+
 def check_property(model: Model, prop: Property, options: VerifyOptions, lemmas: Lemmas,
                    budget: Budget | None = None) -> QueryResult:
     """Answer one query with the strongest honest verdict the engines reach in time.
@@ -912,6 +963,9 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
         if found is not None:
             return found
         bmc = probed
+        found = _simulate_early(search) if use_sim else None
+        if found is not None:
+            return found
     if use_kind and not kind0_done and _kind0(search):
         return _proved(search, "k-induction")
     if use_kind and _kind0_environment(search):
@@ -920,6 +974,7 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
         found = _model_error_search(search, min(budget.left(), MODEL_ERROR_TRY / 3), max_depth=1)
         if found is not None:
             return _proved(search, "k-induction") if use_kind and _kind_without_runs(search) else found
+    held, hold = None, use_bmc and not search.float64  # (hold: the model error is still to be looked for)
     # k-induction with k >= 1 is built on its first use (most witnesses are found first)
     want_kind = use_kind and search.unknown_reason is None
     kind = None
@@ -928,6 +983,8 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
     # k-induction again after BMC depths 1, 2, 4, 8, ...: each try costs a growing path
     kind_at = {1 << i for i in range(12)}
     for depth in range(1, options.depth + 1):
+        if hold and (search.unknown_reason is not None or search.budget.elapsed() > ERROR_AFTER):
+            hold, held = False, _hold_model_error(search, budget)
         if search.budget.left() <= 0:
             search.unknown_reason = "timeout"
             break
@@ -954,6 +1011,8 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
             return found
     if use_pdr and search.budget.left() > 0 and _pdr(search):
         return _proved(search, "pdr")
+    if held is not None:  # no verdict from the defined runs: the model error found on the way
+        return dataclasses.replace(held, seconds=search.budget.elapsed())
     if use_bmc and not search.float64:  # no verdict from the defined runs: an undefined step BMC stepped around
         found = _model_error_search(search, min(budget.left(), MODEL_ERROR_TRY))
         if found is not None:

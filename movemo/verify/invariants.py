@@ -10,12 +10,19 @@ make a proof unsound. Kinds of candidates:
 - ``interval``: bounds from interval abstract interpretation with widening (clocks
   ``>= 0``, monotone counters keep their initial value as a bound, ...), which leaves
   out the edges whose guards the intervals rule out; and ``c >= 0`` for every clock
-  whose lower bound it lost all the same;
+  whose lower bound it lost all the same, the initial value as a bound for every
+  numeric variable whose bound on that side it lost;
 - ``locfact``: what a location implies about the guards leading into it and keeping
   it there, ``started && Auto.Loc => atom`` with the atom read on the post-state
   (signals of the step that entered or kept the location); ``Auto.Loc => false`` for
   a location no path of (not ruled out) edges from the initial one enters;
 - ``init``: before the first step the state is the initial one.
+
+Houdini runs on each independent part of the model alone (:func:`lemma_groups`,
+:func:`movemo.verify.cone.components`): candidates about one part are checked on that
+part's cone, whose encoding is small, so the lemmas' cost grows with the model's size
+instead of faster (on the 96-automata scaling model, Houdini on one encoding of the
+whole step took 6.8 s, part by part 2.9 s, in fresh processes at a load of 2.8).
 """
 
 from __future__ import annotations
@@ -50,8 +57,8 @@ from movemo.step import AdvanceClocks, Combined, Rewards, StepWalker, Switch
 from movemo.verify.cone import cone_of
 from movemo.verify.encode import Encoder, StateVars, StepTerms, _Env, _ToZ3, q
 
-__all__ = ["Candidate", "candidates", "houdini", "lemma_terms", "candidate_terms", "prepare_lemma_terms", "intervals",
-           "DeadlineReached"]
+__all__ = ["Candidate", "candidates", "houdini", "lemma_groups", "lemma_terms", "candidate_terms",
+           "prepare_lemma_terms", "intervals", "DeadlineReached"]
 
 
 class DeadlineReached(Exception):
@@ -95,7 +102,10 @@ class Candidate:
         return (self.automaton in c.automata and r.automata <= c.automata and r.variables <= c.variables
                 and r.clocks <= c.clocks and r.all_signals <= c.signals)
 
-    def term(self, enc: Encoder, s: StateVars) -> Any:
+    def term(self, enc: Encoder, s: StateVars, atoms: dict | None = None) -> Any:
+        """The candidate as a Z3 term on state ``s``. ``atoms`` (``id(atom) -> (atom, term)``)
+        memoises the translation of atoms without side facts for one encoder and one state's
+        symbols (location facts of both polarities, and of several locations, share atoms)."""
         if self.kind in ("range", "interval"):
             bound = self.lo if self.lo is not None else self.hi
             assert self.name is not None and bound is not None  # set for these kinds
@@ -110,10 +120,18 @@ class Candidate:
                 return z3.BoolVal(True) if started else z3.And(*eqs)
             return z3.Implies(z3.Not(started), z3.And(*eqs))
         assert self.automaton is not None and self.location is not None and self.atom is not None  # a locfact
+        if s.started is False:  # before the first step a location fact claims nothing (no atom to translate)
+            return z3.BoolVal(True)
         at = s.locs[self.automaton] == enc.loc_index[self.automaton][self.location]
         st = StepTerms(0, s.psig, s.psig, s, s, {}, {})
-        w = _ToZ3(enc, st, _Env(s.psig, s.psig, s.locs, s.vars, s.clocks, {}))
-        a = w.walk(self.atom)
+        memo = None if atoms is None else atoms.get(id(self.atom))
+        if memo is not None and memo[0] is self.atom:
+            a = memo[1]
+        else:
+            w = _ToZ3(enc, st, _Env(s.psig, s.psig, s.locs, s.vars, s.clocks, {}))
+            a = w.walk(self.atom)
+            if atoms is not None and not st.constraints:
+                atoms[id(self.atom)] = (self.atom, a)
         fact = z3.Implies(at, a if self.polarity else z3.Not(a))
         if st.constraints:  # a transcendental inside the atom: keep it sound by its lemmas
             fact = z3.Implies(z3.And(*st.constraints), fact)
@@ -425,6 +443,14 @@ def _all_candidates(model: Model, t_end: float | None = None) -> list[Candidate]
             # cannot rule out (an edge only a location or another guard disables):
             # Houdini keeps ``c >= 0`` where the model's steps preserve it
             out.append(Candidate("interval", f"{name} >= 0", name=name, lo=Fraction(0)))
+    init = {v.name: Fraction(v.init) for v in model.variables if v.type != BOOL}
+    for name, (lo, hi) in env.items():
+        # a variable that only grows (or only shrinks) from its initial value: the intervals
+        # lose that bound to an update they cannot bound (``1 / s`` under a guard ``s >= 1/3``)
+        if name in init and lo is None:
+            out.append(Candidate("interval", f"{name} >= {init[name]}", name=name, lo=init[name]))
+        if name in init and hi is None:
+            out.append(Candidate("interval", f"{name} <= {init[name]}", name=name, hi=init[name]))
     for a in model.automata:
         _check_time(t_end)
         for loc in a.locations:
@@ -463,7 +489,7 @@ def lemma_terms(enc: Encoder, cands: list[Candidate], keep, s: StateVars) -> lis
 
 
 _TRANSCENDENTAL = ("cos", "sin", "tanh", "sqrt", "exp")
-_CANON: dict = {}  # per process: (id(model), started?) -> (model, encoder, state, {text: (cand, term)})
+_CANON: dict = {}  # per process: (id(model), started?) -> (model, encoder, state, {text: (cand, term)}, atoms)
 
 
 def _substitutable(c: Candidate) -> bool:
@@ -481,11 +507,15 @@ def _canonical(model: Model, started_known: bool):
     if hit is None or hit[0] is not model:
         if len(_CANON) >= 8:  # a long-lived process (tests, mutants) verifies many models
             _CANON.clear()
-        enc = Encoder(model, cone_of(model, (), everything=True), tag="lemma")
-        st = enc.arbitrary_state("c")
-        if started_known:
-            st = StateVars(st.locs, st.vars, st.clocks, st.psig, True)
-        hit = _CANON[key] = (model, enc, st, {})
+        other = _CANON.get((id(model), not started_known))
+        if other is not None and other[0] is model:  # one encoder, its symbols and atoms for both
+            enc, base, atoms = other[1], other[2], other[4]
+        else:
+            enc = Encoder(model, cone_of(model, (), everything=True), tag="lemma")
+            base, atoms = enc.arbitrary_state("c"), {}
+        started = True if started_known else z3.Bool(enc._name("started@c"))  # (arbitrary_state's own)
+        st = StateVars(base.locs, base.vars, base.clocks, base.psig, started)
+        hit = _CANON[key] = (model, enc, st, {}, atoms)
     return hit
 
 
@@ -510,12 +540,12 @@ def prepare_lemma_terms(model: Model, t_end: float | None = None) -> None:
         cands = candidates(model, t_end=t_end)
         for started_known in (False, True):
             _check_time(t_end)
-            _, enc, st, cache = _canonical(model, started_known)
+            _, enc, st, cache, atoms = _canonical(model, started_known)
             for n, c in enumerate(cands):
                 if n % 64 == 0:
                     _check_time(t_end)
                 if _substitutable(c) and c.text not in cache:
-                    cache[c.text] = (c, c.term(enc, st))
+                    cache[c.text] = (c, c.term(enc, st, atoms))
     except DeadlineReached:
         return
 
@@ -540,13 +570,13 @@ def candidate_terms(enc: Encoder, cands: list[Candidate], s: StateVars) -> list:
             out[n] = c.term(enc, s)
     if not sub:
         return out
-    _, cenc, cstate, cache = _canonical(enc.model, s.started is True)
+    _, cenc, cstate, cache, atoms = _canonical(enc.model, s.started is True)
     terms = []
     for n in sub:
         c = cands[n]
         hit = cache.get(c.text)  # texts are unique within a model (candidates() dedupes them)
         if hit is None or not (hit[0] is c or hit[0] == c):
-            hit = cache[c.text] = (c, c.term(cenc, cstate))
+            hit = cache[c.text] = (c, c.term(cenc, cstate, atoms))
         terms.append(hit[1])
     pairs = _pairs(cstate, s)
     got = z3.substitute(z3.And(*terms), *pairs).children() if len(terms) > 1 and pairs else None
@@ -610,19 +640,99 @@ def houdini(model: Model, timeout: float = 10.0, seed: int = 0, float64: bool = 
 
     ``float64``: inductive for the float64 encoding (``Encoder(float64=True)``), the
     lemmas the float64 queries may use: what holds over the reals need not hold for the
-    rounded monitor, so each semantics derives its own (``Lemmas.semantics``)."""
+    rounded monitor, so each semantics derives its own (``Lemmas.semantics``).
+
+    Houdini runs on each independent part of the model (:func:`lemma_groups`) alone:
+    a part's candidates read only its state, and its step is the model's sliced, so
+    what is inductive there is inductive in the model, and the union of the parts'
+    answers is jointly inductive. One encoding of the whole step made the solver's
+    rounds grow faster than the model (see the module docstring); the parts stay small.
+    A part whose solver gives up keeps none of its candidates (the others keep theirs).
+    """
     cands = candidates(model)
     sim_dead = _simulate_filter(model, cands, seed=seed)
-    enc = Encoder(model, cone_of(model, (), everything=True), tag="houdini", float64=float64)
+    keep: set[int] = set()
+    init = {i for i, c in enumerate(cands) if c.kind == "init"}
+    for n, (cone, members) in enumerate(lemma_groups(model, cands)):
+        enc = Encoder(model, cone, tag="houdini" if n == 0 else f"houdini{n}", float64=float64)
+        got = _houdini_part(enc, cands, [i for i in members if i not in sim_dead], timeout, seed)
+        # ``init`` is a candidate of every part: kept where every part keeps it
+        init = {i for i in init if i in got or i not in members}
+        keep |= got
+    return tuple(sorted(i for i in keep if cands[i].kind != "init" or i in init))
+
+
+_GROUPS: dict = {}  # per process: id(model) -> (model, candidate texts, groups)
+
+
+def lemma_groups(model: Model, cands: list[Candidate]) -> list[tuple[Any, list[int]]]:
+    """The cones Houdini runs on, each with the indices of the candidates it decides.
+
+    One cone of the whole model when it has a single independent part (nothing changes
+    for such a model). Otherwise one per :func:`movemo.verify.cone.components` part,
+    with the candidates that read only its state (``init`` in each); the candidates that
+    fit no part (about a variable no automaton reads or writes) are decided on the
+    whole model's cone, last.
+    """
+    texts = tuple(c.text for c in cands)
+    hit = _GROUPS.get(id(model))
+    if hit is not None and hit[0] is model and hit[1] == texts:
+        return hit[2]
+    from movemo.verify.cone import components
+
+    parts = components(model)
+    everything = cone_of(model, (), everything=True)
+    if len(parts) <= 1:
+        out = [(everything, list(range(len(cands))))]
+    else:
+        part_of: dict[tuple[bool, str], int] = {}  # an automaton, variable or clock -> its part (parts share none)
+        for n, cone in enumerate(parts):
+            part_of.update(((True, name), n) for name in cone.automata)
+            part_of.update(((False, name), n) for name in cone.variables | cone.clocks)
+        members: list[list[int]] = [[] for _ in parts]
+        rest = []
+        for i, c in enumerate(cands):
+            if c.kind == "init":
+                for m in members:
+                    m.append(i)
+                continue
+            n = part_of.get((c.kind == "locfact", str(c.automaton if c.kind == "locfact" else c.name)), -1)
+            if n >= 0 and _fits_cone(c, parts[n]):
+                members[n].append(i)
+            else:
+                rest.append(i)
+        out = list(zip(parts, members))
+        if rest:
+            out.append((everything, rest))
+    if len(_GROUPS) >= 8:
+        _GROUPS.clear()
+    _GROUPS[id(model)] = (model, texts, out)
+    return out
+
+
+def _fits_cone(c: Candidate, cone: Any) -> bool:
+    """:meth:`Candidate.fits` for a cone (without an encoder)."""
+    if c.kind in ("range", "interval"):
+        return c.name in cone.variables or c.name in cone.clocks
+    if c.kind == "init":
+        return True
+    r = reads(c.atom)
+    return (c.automaton in cone.automata and r.automata <= cone.automata and r.variables <= cone.variables
+            and r.clocks <= cone.clocks and r.all_signals <= cone.signals)
+
+
+def _houdini_part(enc: Encoder, cands: list[Candidate], members: list[int], timeout: float,
+                  seed: int) -> set[int]:
+    """Houdini on one encoder's step: the largest jointly inductive subset of ``members``."""
     # 1. true in the initial state (psig is irrelevant there: started is false)
     init = enc.initial_state()
     alive = []
-    for i, c in enumerate(cands):
-        if i in sim_dead:
-            continue
-        t = z3.simplify(c.term(enc, init))
+    for i in members:
+        t = z3.simplify(cands[i].term(enc, init))
         if z3.is_true(t):
             alive.append(i)
+    if not alive:
+        return set()
     # 2. preserved by a step, all together
     s0 = enc.arbitrary_state("h")
     st = enc.step(s0, 1, rewards=False)
@@ -647,11 +757,11 @@ def houdini(model: Model, timeout: float = 10.0, seed: int = 0, float64: bool = 
             break
         if res != z3.sat:
             solver.pop()
-            return ()
+            return set()
         m = solver.model()
         dead = {i for i in alive_set if not z3.is_true(m.eval(post[i], model_completion=True))}
         solver.pop()
         if not dead:  # should not happen; be safe
-            return ()
+            return set()
         alive_set -= dead
-    return tuple(sorted(alive_set))
+    return alive_set

@@ -10,7 +10,8 @@ modules that encode a step.
 
 A cache entry is never trusted: before use, the kept set is checked to hold in the
 initial state and to be preserved by one step when all of it holds before (one solver
-call, the last round of Houdini). That is the definition of a jointly inductive set, so
+call per independent part of the model, the last round of Houdini). That is the
+definition of a jointly inductive set, so
 a stale, corrupt or planted entry can only fail the check (Houdini then runs as
 without a cache) or be a valid set of invariants (sound lemmas). Houdini's answer is
 the largest jointly inductive subset, unique for given candidates and encoding, so a
@@ -134,15 +135,27 @@ def _prune(d: Path) -> None:
 
 def inductive(model: Model, cands, keep, timeout: float, seed: int = 0, float64: bool = False) -> bool:
     """Whether the candidates ``keep`` hold initially and are preserved by every step when
-    all of them hold before it (Houdini's last round, one solver call), in the reals or in
-    the float64 encoding."""
-    from movemo.verify.cone import cone_of
+    all of them hold before it (Houdini's last round, one solver call per independent
+    part of the model, :func:`movemo.verify.invariants.lemma_groups`: a part's step is
+    the model's sliced, so a set inductive in each part is inductive in the model), in
+    the reals or in the float64 encoding."""
     from movemo.verify.encode import Encoder
+    from movemo.verify.invariants import lemma_groups
+
+    kept = set(keep)
+    extra = {"float64": True} if float64 else {}
+    for n, (cone, members) in enumerate(lemma_groups(model, list(cands))):
+        part = [cands[i] for i in members if i in kept]
+        if part and not _inductive_part(Encoder(model, cone, tag="houdini" if n == 0 else f"houdini{n}", **extra),
+                                        part, timeout, seed):
+            return False
+    return True
+
+
+def _inductive_part(enc, kept, timeout: float, seed: int) -> bool:
+    """The check on one part's encoder (the candidates of ``kept`` read only its state)."""
     from movemo.verify.invariants import candidate_terms
 
-    kept = [cands[i] for i in keep]
-    extra = {"float64": True} if float64 else {}
-    enc = Encoder(model, cone_of(model, (), everything=True), tag="houdini", **extra)
     init = enc.initial_state()
     if not all(z3.is_true(z3.simplify(c.term(enc, init))) for c in kept):
         return False

@@ -43,7 +43,9 @@ Proofs:
   lemmas (:func:`_ranking`).
 - ``φ --> ψ``: ``A[] φ => ψ`` (proved by the safety engines), or a bounded response
   from every lemma state (φ at a step implies ψ within K steps), or a ranking function
-  on the steps that avoid ψ.
+  on the steps that avoid ψ. Where that safety query met a model error (SPEC 6: a
+  reachable undefined step) and the lasso search decides nothing, the error is the
+  answer (:func:`_model_error_answer`).
 - not farmable: after K steps without progress the (selected) reward is ``<= 0`` at the
   next step without progress, from every lemma state (K = 0: a per-step bound). Every
   step of a loop repeated for ever is preceded by K steps of the loop, so its reward is
@@ -845,12 +847,14 @@ def check_liveness(model: Model, prop: Property, options: VerifyOptions, lemmas:
     """Answer an ``A<>``, ``E[]`` or ``-->`` query (see the module docstring)."""
     budget = budget or Budget(options.timeout)
     phi, psi = prop.body, prop.target
+    error: QueryResult | None = None  # a model error the safety query of a --> met (the last answer)
     if prop.kind == "-->":
         assert psi is not None  # the parser gives every --> its ψ
         same = _safety(model, "A[]", ex.implies(phi, psi), f"A[] ({ex.to_text(phi)}) imply ({ex.to_text(psi)})",
                        options, lemmas, budget.capped(budget.left() / 4))
         if same.verdict == Verdict.PROVED:
             return _result(prop, Verdict.PROVED, f"{same.engine} (A[] φ => ψ)", budget)
+        error = same if same.model_error is not None else None
     exprs = [phi] + ([psi] if psi is not None else [])
     rule = loop_rule(model, exprs)
     if prop.kind == "A<>":
@@ -868,8 +872,36 @@ def check_liveness(model: Model, prop: Property, options: VerifyOptions, lemmas:
         judge = _judge_leads_to
     values = {"phi": phi} if psi is None else {"phi": phi, "psi": psi}
     avoid_fn = lambda enc, st, side: _holds(enc, avoid, st, side)  # noqa: E731
-    return _search(model, prop, rule, goal, judge, values, avoid_fn, good, bad, options, lemmas, budget,
-                   bounded_proof=prop.kind != "-->")
+    # with a model error at hand, the lasso search leaves time to give it (Z3's timeouts are
+    # soft: a search that runs to the end of the budget may see the worker killed first)
+    search_budget = budget.capped(ERROR_HELD_SHARE * budget.left()) if error is not None else budget
+    r = _search(model, prop, rule, goal, judge, values, avoid_fn, good, bad, options, lemmas, search_budget,
+                bounded_proof=prop.kind != "-->")
+    if r.verdict == Verdict.UNKNOWN and error is not None:
+        return _model_error_answer(prop, error, budget)
+    return r
+
+
+ERROR_HELD_SHARE = 0.6  # of the time left that a --> query's lasso search gets where a model error is held
+
+
+def _model_error_answer(prop: Property, error: QueryResult, budget: Budget) -> QueryResult:
+    """SPEC 6's model error that the safety query ``A[] φ => ψ`` of a ``-->`` query met, as
+    the ``-->`` query's answer where the lasso search ended without a verdict.
+
+    The error is a reachable undefined step of the model (its run replayed by the exact
+    reference semantics), so it is the model's answer to every query; as for ``A[]`` and
+    ``E<>`` (:func:`movemo.verify.engines._model_error_search`) it comes only where the
+    defined runs gave no verdict. Fuzz seeds 4000112 (``reward == -0.1 --> false``, a
+    combined reward divided by a signal that may be 0) and 4000558 (``true --> A2.l0 imply
+    reward != 0.5``, a reward ``s3 ** -2``) ended ``unknown`` with their safety query's
+    model error at hand."""
+    trace = error.error_trace
+    if trace is not None:
+        trace = dataclasses.replace(trace, query=prop.text)
+    return dataclasses.replace(error, query=prop.text, line=prop.line, description=prop.description,
+                               engine=f"{error.engine} (A[] φ => ψ)", seconds=budget.elapsed(),
+                               error_trace=trace)
 
 
 def _kind_judge(prop: Property):

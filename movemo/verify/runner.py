@@ -19,7 +19,7 @@ Layout of one ``verify`` run:
    ``deadline`` the queries start in file order (which ones get answered stays as
    documented). Under a deadline the sanity checks never take more than half the
    workers (with one worker they come after the queries), so a tight deadline still
-   answers queries; without one they start on as many workers as they are (two), which
+   answers queries; without one they start on as many workers as they are (three), which
    takes them off the end of the run (the reward ranges are the longest task).
 4. A ``deadline`` holds end to end: the lemma derivation (candidates, the shared
    terms, Houdini) gets at most :data:`LEMMA_SHARE` of it, then the workers the rest.
@@ -60,9 +60,11 @@ __all__ = ["verify_properties", "verify_property", "derive_lemmas", "run_tasks",
 GRACE = 0.5  # [s] beyond the query's own budget before the worker is killed
 LEMMA_SHARE = 0.5  # of a --deadline, at most spent deriving lemmas before the queries start
 LEMMA_SECONDS = 10.0  # [s] Houdini's limit (at most --timeout) ...
-LEMMA_SECONDS_PER_AUTOMATON = 0.3  # [s] ... raised for large models: Houdini took 4.6 s at 48 automata and
-#                                    11 s at 96 on a quiet machine here, 21 s to over 30 s at 96 under a load
-#                                    of 6 to 9 on 2 cores; without lemmas most proofs of big models fail
+LEMMA_SECONDS_PER_AUTOMATON = 0.3  # [s] ... raised for large models: Houdini on the whole model took 4.6 s at
+#                                    48 automata and 11 s at 96 on a quiet machine here, 21 s to over 30 s at 96
+#                                    under a load of 6 to 9 on 2 cores; part by part (invariants.lemma_groups)
+#                                    2.6 s at 48 and 6 to 14 s at 96 under a load of 5 to 7; without lemmas
+#                                    most proofs of big models fail
 
 
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
@@ -397,7 +399,7 @@ def verify_properties(model: Model, props, options: VerifyOptions | None = None,
     ``phases`` (a dict) gets seconds: the wall time of ``lemmas`` (with its parts, see
     :func:`derive_lemmas`), ``worker_start`` (forks) and ``workers`` (the tasks, start
     to end), and the time each kind of task took in its worker, summed over workers
-    (``sanity_rewards``, ``sanity_structure``, ``queries``; with two workers their sum
+    (``sanity_rewards``, ``sanity_structure`` with the model errors, ``queries``; with two workers their sum
     exceeds ``workers``), and ``total``: where a run's time goes, cheaply."""
     options = options or VerifyOptions()
     props = tuple(props)
@@ -421,20 +423,22 @@ def verify_properties(model: Model, props, options: VerifyOptions | None = None,
 
             # the sanity checks encode the reals: float64 lemmas need not hold there
             sane = lemmas if lemmas.semantics == "reals" else Lemmas()
-            return run_sanity_checks(model, timeout=options.timeout, lemmas=sane, parts=(task.split(":")[1],))
+            part = task.split(":")[1]
+            return run_sanity_checks(model, timeout=options.timeout * _sanity_share(part) / 2, lemmas=sane,
+                                     parts=(part,))
         return _check(model, props[task], options, lemmas, Budget(options.timeout))
 
     def on_timeout(task, why):
-        if isinstance(task, str):
-            from movemo.verify.sanity import Finding
+        if isinstance(task, str):  # says so; an unfinished "errors" part still gets a cheap search
+            from movemo.verify.sanity import unfinished
 
-            return [Finding("warning", "sanity", f"{model.source}: sanity checks ({task.split(':')[1]}) "
-                                                 f"did not finish: {why}", model.source)]
+            return unfinished(model, task.split(":")[1], why)
         p = props[task]
         return QueryResult(p.text, p.line, Verdict.UNKNOWN, "-", options.timeout if why == "timeout" else 0.0,
                            why if why != "timeout" else f"timeout ({options.timeout:g} s)", None, p.description)
 
-    sanity_tasks = ["sanity:rewards", "sanity:structure"] if sanity else []  # the longest task first
+    # the longest task first; the model errors (SPEC 6) are a part of their own, before the structure
+    sanity_tasks = ["sanity:rewards", "sanity:errors", "sanity:structure"] if sanity else []
     cones = [cone_of(model, [p.body]) for p in props]
     # under a deadline, file order decides which queries are answered (as documented)
     in_order = options.deadline is not None
@@ -447,8 +451,9 @@ def verify_properties(model: Model, props, options: VerifyOptions | None = None,
     took: dict | None = None if phases is None else {}
     clock.lap("cones")
     try:
-        res = run_tasks(tasks, run, lambda t: options.timeout * (2 if isinstance(t, str) else 1), options.jobs,
-                        deadline, on_timeout, key_of=key_of, capped=lambda t: isinstance(t, str),
+        limit = lambda t: options.timeout * (_sanity_share(t.split(":")[1]) if isinstance(t, str) else 1)  # noqa: E731
+        res = run_tasks(tasks, run, limit, options.jobs, deadline, on_timeout, key_of=key_of,
+                        capped=lambda t: isinstance(t, str),
                         cap=max(1, options.jobs // 2) if in_order else options.jobs, seconds=took)
     except TasksInterrupted as e:  # Ctrl-C or SIGTERM: the workers are gone; report what was answered
         res, stopped = e.results, e
@@ -462,10 +467,10 @@ def verify_properties(model: Model, props, options: VerifyOptions | None = None,
         if r is None:
             r = QueryResult(p.text, p.line, Verdict.UNKNOWN, "-", 0.0, why, None, p.description)
         out.append(dataclasses.replace(r, semantics=options.semantics))
-    if sanity_out is not None:
-        for t in ("sanity:structure", "sanity:rewards"):  # reported in this order, whichever ran first
-            if t in sanity_tasks:
-                sanity_out.extend(res.get(t) or [])
+    if sanity_out is not None:  # reported in one order, whichever ran first
+        from movemo.verify.sanity import ordered
+
+        sanity_out.extend(ordered({t.split(":")[1]: res.get(t) or [] for t in sanity_tasks}))
     if phases is not None:
         phases["total"] = time.monotonic() - t0
     if stopped is not None:
@@ -495,13 +500,22 @@ def lemma_seconds(model: Model, options: VerifyOptions) -> float:
     return min(options.timeout, max(LEMMA_SECONDS, LEMMA_SECONDS_PER_AUTOMATON * len(model.automata)))
 
 
+def _sanity_share(part: str) -> float:
+    """A sanity part's hard limit in units of ``timeout`` (its own checks stop at half of
+    it): the model errors (SPEC 6, a part of their own so that a slow structure part never
+    hides one) 1, the structure and the reward ranges 2 (as before the split)."""
+    return 1.0 if part == "errors" else 2.0
+
+
 def _task_phases(phases: dict, took: dict) -> None:
     """Per kind of task, the seconds its tasks took in their workers (summed)."""
     phases["worker_start"] = took.pop("worker_start", 0.0)
     for kind in ("sanity_rewards", "sanity_structure", "queries"):
         phases.setdefault(kind, 0.0)
     for task, sec in took.items():
-        kind = "sanity_" + task.split(":")[1] if isinstance(task, str) else "queries"
+        part = task.split(":")[1] if isinstance(task, str) else ""
+        # the model errors were checked in the structure part before: their time stays counted there
+        kind = ("sanity_" + ("structure" if part == "errors" else part)) if part else "queries"
         phases[kind] = phases.get(kind, 0.0) + sec
 
 

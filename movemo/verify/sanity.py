@@ -581,16 +581,22 @@ def _reward_divides(model: Model) -> bool:
     return False
 
 
-PARTS = ("structure", "rewards")
+#: the parts the verifier runs as separate tasks, each with its own budget: ``errors``
+#: (divisions by zero, sqrt of negatives, exp overflows: SPEC 6's model errors) is its own
+#: part so that a ``structure`` part that runs out of time never hides a reachable one
+PARTS = ("errors", "structure", "rewards")
 REWARD_BUDGET = 5.0  # [s] for all reward ranges: past it, ranges are the bounds found so far
+#: kinds of the structure findings reported before the model errors (the historical order)
+_BEFORE_ERRORS = ("assume", "unreachable-location", "dead-edge", "overlapping-guards")
 
 
 def run_sanity_checks(model: Model, timeout: float = 10.0, lemmas=None, depth: int = 10,
                       parts: tuple[str, ...] = PARTS) -> list[Finding]:
     """Every built-in check of the module docstring; findings in a stable order.
 
-    ``parts`` selects ``structure`` (locations, edges, overlaps, divisions, ranges,
-    invariants) and/or ``rewards`` (reward ranges); the verifier runs them in parallel.
+    ``parts`` selects ``errors`` (divisions, sqrt, exp overflows), ``structure``
+    (locations, edges, overlaps, ranges, invariants, float64 bands) and/or ``rewards``
+    (reward ranges); the verifier runs them in parallel, each with its own budget.
     """
     end = time.monotonic() + timeout
     if lemmas is None:
@@ -598,19 +604,46 @@ def run_sanity_checks(model: Model, timeout: float = 10.0, lemmas=None, depth: i
         from movemo.verify.invariants import candidates, houdini
 
         lemmas = Lemmas(tuple(candidates(model)), houdini(model, timeout=timeout / 2))
-    out: list[Finding] = []
-    if "structure" in parts:
-        out += _environment(model, end)
-        one = _OneStep(model, lemmas)
-        out += _locations_and_edges(model, one, end)
+    by_part: dict[str, list[Finding]] = {}
+    if "errors" in parts:
         # the rewards' divisions need the rewards encoded: only pay for that when there are some
-        out += _divisions(model, _OneStep(model, lemmas, rewards=True) if _reward_divides(model) else one, end,
-                          depth)
+        by_part["errors"] = _divisions(model, _OneStep(model, lemmas, rewards=_reward_divides(model)), end, depth)
+    if "structure" in parts:
+        out = _environment(model, end)
+        out += _locations_and_edges(model, _OneStep(model, lemmas), end)
         out += _ranges_and_invariants(model, lemmas, end, depth)
         out += _float_bands(model, min(end, time.monotonic() + FLOAT_BAND_SECONDS))
+        by_part["structure"] = out
     if "rewards" in parts:
-        out += _reward_ranges(model, lemmas, min(end, time.monotonic() + REWARD_BUDGET))
-    return out
+        by_part["rewards"] = _reward_ranges(model, lemmas, min(end, time.monotonic() + REWARD_BUDGET))
+    return ordered(by_part)
+
+
+def ordered(by_part: dict[str, list[Finding]]) -> list[Finding]:
+    """The findings of the parts run (``{part: findings}``) in the one stable order:
+    environment, locations, edges, overlaps, then the model errors, then ranges,
+    invariants, float64 bands, then reward ranges (whichever part ran first)."""
+    structure = by_part.get("structure", [])
+    head = [f for f in structure if f.kind in _BEFORE_ERRORS]
+    tail = [f for f in structure if f.kind not in _BEFORE_ERRORS]
+    return head + by_part.get("errors", []) + tail + by_part.get("rewards", [])
+
+
+#: [s] of exact-semantics runs looking for a model error when the ``errors`` part was stopped
+UNFINISHED_SEARCH_SECONDS = 1.0
+
+
+def unfinished(model: Model, part: str, why: str, depth: int = 10) -> list[Finding]:
+    """What a sanity part that did not finish (killed at its budget) reports: a warning
+    that says so and, for ``errors``, a reachable model error found by runs of the
+    exact semantics (a cheap falsifier that needs no solver: a real run, with its
+    trace), so that a division by zero reached early is reported even then."""
+    out = [Finding("warning", "sanity", f"{model.source}: sanity checks ({part}) did not finish: {why}",
+                   model.source)]
+    if part != "errors" or why in ("deadline", "interrupted"):  # a deadline holds end to end
+        return out
+    found = _simulated_error(model, [], depth, UNFINISHED_SEARCH_SECONDS)
+    return out + found
 
 
 # ---------------------------------------------------------------- float64 bands of guards

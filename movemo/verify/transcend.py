@@ -31,7 +31,8 @@ from fractions import Fraction
 
 import z3
 
-__all__ = ["PI_LO", "PI_HI", "lemmas", "monotone", "MONOTONE", "linear_lemmas", "local_bound"]
+__all__ = ["PI_LO", "PI_HI", "lemmas", "monotone", "MONOTONE", "linear_lemmas", "local_bound", "exp_near", "PERIODIC",
+           "periodic_values"]
 
 PI_LO = Fraction(314159265358979, 10 ** 14)       # < pi
 PI_HI = Fraction(314159265358980, 10 ** 14)       # > pi
@@ -120,6 +121,10 @@ def linear_lemmas(fn: str, a: z3.ArithRef, y: z3.ArithRef) -> list[z3.BoolRef]:
 def _mp(fn: str, a0: Fraction):
     import mpmath
 
+    if fn == "exp" and a0 < -EXP_PIN_MAX:
+        # exp(a0) < 1e-434: 0, within the eps (>= 1e-40) every caller adds; its 55-digit
+        # text ("...e-43429448190" at -1e11) would be a Fraction of billions of digits
+        return Fraction(0), Fraction(0)
     with mpmath.workdps(60):
         x = mpmath.mpf(a0.numerator) / a0.denominator
         f0 = getattr(mpmath, fn)(x)
@@ -137,7 +142,8 @@ def local_bound(fn: str, a, y, a0: Fraction) -> z3.BoolRef:
 
     cos, sin, tanh have ``|f''| <= 1`` everywhere, so by Taylor's theorem
     ``|f(a) - f(a0) - f'(a0)(a - a0)| <= (a - a0)²/2``; ``eps`` covers the 55-digit
-    rounding of ``f(a0)`` and ``f'(a0)``. exp and sqrt: only the point ``a = a0``.
+    rounding of ``f(a0)`` and ``f'(a0)``. exp: the point ``a = a0`` and the tangent there
+    (:func:`exp_near`); sqrt: only the point.
     """
     if fn == "exp" and a0 > EXP_PIN_MAX:
         # exp(a0) has thousands of digits (and overflows float64 long before: a model
@@ -150,7 +156,53 @@ def local_bound(fn: str, a, y, a0: Fraction) -> z3.BoolRef:
         lin = _q(f0) + _q(f1) * d
         rem = d * d / 2 + _q(eps) * (1 + z3.If(d >= 0, d, -d))
         return z3.And(y >= lin - rem, y <= lin + rem)
-    return z3.Implies(a == _q(a0), z3.And(y >= _q(f0 - eps), y <= _q(f0 + eps)))
+    point = z3.Implies(a == _q(a0), z3.And(y >= _q(f0 - eps), y <= _q(f0 + eps)))
+    if fn == "exp":
+        return z3.And(point, *exp_near(a, y, a0))
+    return point
+
+
+def exp_near(a, y, a0: Fraction) -> list[z3.BoolRef]:
+    """exp is convex: above its tangent at ``a0`` everywhere, ``exp a >= exp(a0) (1 + a -
+    a0)`` (where ``1 + a - a0 < 0`` the right side is <= 0 < exp a), with ``exp(a0)``
+    rounded down, relatively, so that it stays positive (none below exp(-1000)). Linear
+    in ``a`` and ``y``: where the point fact alone lets the solver step a hair off
+    ``a0`` to a value of ``y`` far below ``exp a``, this keeps ``y`` up.
+    (Chords above exp near ``a0`` were tried too: on the long run's models they only
+    moved a spurious point one step deeper at three times the cost.)"""
+    f0 = _mp("exp", a0)[0]
+    low = f0 - f0 / 10 ** 40  # below exp(a0) (55 digits) and still > 0: the slope must be >= 0
+    if low <= 0:
+        return []
+    return [y >= _q(low) * (1 + a - _q(a0))]
+
+
+#: functions with extremes at multiples of pi: :func:`periodic_values` bounds them on an interval
+PERIODIC = ("cos", "sin")
+
+#: wider argument intervals get no :func:`periodic_values` (many periods: [-1, 1] anyway)
+PERIODIC_SPAN = Fraction(64)
+
+
+def periodic_values(fn: str, lo: Fraction, hi: Fraction) -> list[Fraction] | None:
+    """Values that bound ``fn`` (cos or sin) over ``[lo, hi]``: those at the ends (55
+    digits) and +-1 for each extreme that may lie inside. cos has its extremes at
+    ``k pi`` (value ``(-1)^k``), sin at ``(k + 1/2) pi`` (value ``(-1)^k``); with
+    ``PI_LO < pi < PI_HI`` an extreme counts as inside where ``[c PI_LO, c PI_HI]``
+    (``c`` the multiple of pi) meets the interval: a superset, so the hull is sound.
+    None for an interval wider than :data:`PERIODIC_SPAN`."""
+    if hi - lo > PERIODIC_SPAN:
+        return None
+    out = [_mp(fn, lo)[0], _mp(fn, hi)[0]]
+    shift = Fraction(0) if fn == "cos" else Fraction(1, 2)
+    k0 = int(lo / PI_HI) - 2 if lo >= 0 else int(lo / PI_LO) - 2
+    k1 = int(hi / PI_LO) + 2 if hi >= 0 else int(hi / PI_HI) + 2
+    for k in range(k0, k1 + 1):
+        c = k + shift
+        a, b = sorted((c * PI_LO, c * PI_HI))
+        if a <= hi and b >= lo:
+            out.append(Fraction(1) if k % 2 == 0 else Fraction(-1))
+    return sorted(out)
 
 
 def constant_bound(fn: str, y, a0: Fraction) -> z3.BoolRef | None:

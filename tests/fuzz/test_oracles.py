@@ -146,6 +146,19 @@ def test_isolated_case_survives_a_hang(monkeypatch):
     assert o.status == "hang" and o.problems()[0].kind == "hang"
 
 
+def test_isolated_hang_names_its_stage(monkeypatch):
+    """(Seed 4000460: the UPPAAL round trip never returned; the hang only said "timeout".)
+    A hang is reported with the stage the case was in when it was killed."""
+    import time
+
+    monkeypatch.setattr(oracles, "uppaal_mismatches", lambda *a, **k: time.sleep(60))
+    quick = replace(FAST, verify=False, uppaal=False)
+    spec = next(s for s in map(generate_model, range(4, 40)) if run_case(s, quick).status == "ok")  # accepted
+    o = run_case_isolated(spec, replace(FAST, verify=False, case_timeout=5.0))
+    assert (o.status, o.stage) == ("hang", "uppaal"), o
+    assert o.problems()[0].signature == "hang:uppaal" and "(in stage uppaal)" in o.message
+
+
 def test_sanity_claims_are_refuted_when_false():
     """A variable range with no finding is a claimed proof: a run leaving it is reported;
     a reward-range finding narrower than what the model reaches too."""

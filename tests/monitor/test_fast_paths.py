@@ -72,7 +72,7 @@ def test_nan_and_signed_zeros_through_min_max_and_ite(path):
     model = nan_and_zero_model()
     src = c_source(model)
     # the branchless forms are the ones tested
-    assert "const int32_t nx[" in src and "const double rr[" in src and "mv_fsel" in src
+    assert "static const int8_t NX0[" in src and "const double rr[" in src and "mv_fsel" in src
     pairs = list(itertools.product(ZEROS_AND_HALVES, repeat=2))
     rows = np.array([[pairs[(k * 7 + i) % len(pairs)] for i in range(5)] for k in range(3 * len(pairs))])
     assert_same_as_reference(model, rows, path)
@@ -94,7 +94,7 @@ def lazy_model():
 def test_eager_evaluation_only_where_harmless():
     model = lazy_model()
     src = c_source(model)
-    assert "const int32_t nx[" not in src and "const double rr[" not in src and "mv_div" in src
+    assert "const int32_t nx[" not in src and " NX0[" not in src and "const double rr[" not in src and "mv_div" in src
     assert may_raise(model) and not may_raise(nan_and_zero_model())
     assert not eager_ok(*[e.guard for e in model.automata[0].edges])
 

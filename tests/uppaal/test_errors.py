@@ -53,6 +53,9 @@ CASES = [
     ("<init ref=\"id2\"/>", "<init ref=\"id2\"/><branchpoint id=\"b0\" x=\"0\" y=\"0\"/>", "<branchpoint",
      "branchpoints"),
     ("    return r;\n}", "    x = 2;\n    return r;\n}", "x = 2", "signal"),
+    # an environment edge to a location that does not exist (was a KeyError)
+    ('<source ref="id2"/>\n\t\t\t<target ref="id2"/>', '<source ref="id2"/>\n\t\t\t<target ref="gone"/>', None,
+     "unknown location"),
 ]
 
 

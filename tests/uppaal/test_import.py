@@ -197,3 +197,26 @@ def test_sampled_signal_range_refused(value):
     xml = (FIX / "fig1_clock.xml").read_text().replace("x = i, t = 0", f"x = {value}, t = 0", 1)
     with pytest.raises(ModelError, match="give its range in the mapping file"):
         imports_uppaal(xml, "m.xml")
+
+
+def test_location_invariant_becomes_a_checked_invariant():
+    text = (FIX / "fig1_clock.xml").read_text().replace(
+        '<name x="126" y="-34">high</name>',
+        '<name x="126" y="-34">high</name><label kind="invariant" x="0" y="0">stay &lt;= 100</label>', 1)
+    r = imports_uppaal(text, "inv.xml")
+    inv = loads_model(r.yaml).automaton("Reward").location("high").invariant
+    assert inv == r.model.automaton("Reward").location("high").invariant and inv is not None
+    assert r.model.automaton("Reward").location("low").invariant is None
+    assert any("invariant of Reward.high" in n and "as a property" in n for n in r.notes), r.notes
+
+
+def test_mapping_rewards_per_location():
+    mp = Mapping(rewards={"Reward": {"high": "-7", "low": "shaped"}})
+    r = import_uppaal(FIX / "fig1_clock.xml", mapping=mp)
+    it = Interpreter(r.model)
+    high = it.step({"x": 30})                                    # x > limit: high, shaped = -1
+    assert (high.locations["Reward"], high.rewards["Reward"], high.variables["shaped"]) == ("high", -7, -1)
+    low = it.step({"x": 0})
+    assert low.locations["Reward"] == "low" and low.rewards["Reward"] == low.variables["shaped"] == 1
+    with pytest.raises(ModelError, match="unknown locations of Reward: nowhere"):
+        import_uppaal(FIX / "fig1_clock.xml", mapping=Mapping(rewards={"Reward": {"nowhere": "1"}}))

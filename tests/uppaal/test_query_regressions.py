@@ -27,3 +27,13 @@ def test_a_condition_on_an_in_between_state_is_still_refused():
     res = export_model(m, loads_properties("sup: v\n", m, "q.q"), {"*": Fraction(1, 4)})
     with pytest.raises(MovemoError, match="no post-step state"):
         imports_uppaal(res.xml, "r.xml", "sup{Environment.Sampled}: v\n", "q.q")
+
+
+def test_a_literal_false_condition_of_a_hand_written_query_is_kept():
+    # the check for in-between environment locations works on the translated trees: a
+    # condition that is false without naming the environment is no such location
+    m = _real_model()
+    res = export_model(m, loads_properties("sup: v\n", m, "q.q"), {"*": Fraction(1, 4)})
+    back = imports_uppaal(res.xml, "r.xml", "sup{false}: v\ninf{Environment.Idle && false}: v\n", "q.q")
+    props = loads_properties(back.properties, back.model)
+    assert [(p.kind, p.text) for p in props] == [("sup", "sup{false}: v"), ("inf", "inf{false}: v")]

@@ -136,16 +136,17 @@ def test_timeout_is_unknown():
 
 
 def test_spurious_counterexample_is_unknown():
-    """exp of a variable has no upper bound among the lemmas: exp(y) > 2.8 is found, and
-    does not replay (exp of a signal is bounded by its range's ends: ``Encoder._closed_bound``)."""
+    """exp of a variable is bounded only by its interval's ends: y = x - x*x lies in
+    [0, 1/4] but its interval is [-1, 1], so exp(y) > 2 is found, and does not replay
+    (``Encoder._closed_bound``; a variable set to ``x`` itself is bounded tightly)."""
     b = ModelBuilder("spurious")
     b.signal("x", 0, 1)
     b.variable("y", "real", 0)
     a = b.automaton("A", "s")
     a.location("s", reward="exp(y)")
-    a.edge("s", "s", do=["y = x"])
+    a.edge("s", "s", do=["y = x - x * x"])
     m = b.build()
-    r = answer(m, "A[] reward <= 2.8")
+    r = answer(m, "A[] reward <= 2")
     assert r.verdict == Verdict.UNKNOWN, r
     assert "spurious" in r.reason
 

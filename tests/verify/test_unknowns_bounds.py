@@ -8,10 +8,13 @@ import math
 from fractions import Fraction
 
 import mpmath
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from movemo.fuzz.generator import LONG_CONFIG, generate_model
 from movemo.lang.build import ModelBuilder
+from movemo.lang.loader import loads_model
 from movemo.lang.properties import parse_property
 from movemo.semantics import Interpreter
 from movemo.verify import VerifyOptions
@@ -186,3 +189,99 @@ def test_gave_up_with_a_reachable_division_is_the_model_error():
     m = one_location("gave_up", "exp(1/1000) ** 2 - x ** (-2)", {"x": (0, 0.3)})
     r = answer(m, "sup: reward", OPTS)
     assert r.model_error is not None and "division by zero" in r.model_error, r
+
+
+# -- fuzz run seed 4 (issue 11, item 5): the relaxation's bound, undefined steps -----------------
+LONG_OPTS = VerifyOptions(depth=15, timeout=20.0, jobs=1)
+
+
+def undefined_at_the_end(model, r) -> None:
+    """``r`` is the model error with a run the exact reference semantics ends undefined on."""
+    from movemo.verify.witness import first_error
+
+    assert r.verdict.value == "unknown" and r.model_error is not None, r
+    assert "division by zero" in r.model_error and r.value is None and r.bracket is None, r
+    steps = r.error_trace.steps
+    assert first_error(model, [s.signal_dict() for s in steps]) == len(steps)
+
+
+def sqrt_dip():
+    """0.1 - sqrt(10 x) + x / 3.5 over x in [1e-9, 2e-9] (fuzz seed 4000139): Optimize gives up on
+    sqrt, the linear relaxation (sqrt >= 0) gives a bound no step reaches; the runs' largest
+    value, at x = 1e-9 (sqrt(1e-8) = 1e-4 exactly), is proved and replayed."""
+    return one_location("sqrt_dip", "0.1 - sqrt(10 * x) + x / 3.5", {"x": (1e-9, 2e-9)})
+
+
+def test_a_relaxation_bound_no_step_reaches_gives_way_to_the_runs_value():
+    m = sqrt_dip()
+    r = answer(m, "sup: reward", OPTS)
+    value = Fraction(1, 10) - Fraction(1, 10 ** 4) + Fraction(2, 7 * 10 ** 9)
+    assert r.verdict.value == "proved", r
+    if r.value is not None:
+        assert r.value == value and r.attained and end_value(m, r.trace, "sup: reward") == value
+    else:
+        check_bracket(m, "sup: reward", r, value)
+
+
+def test_a_reciprocal_through_zero_is_the_model_error_not_unbounded():
+    """x ** (-1) over x in [0, 0.45] (fuzz seeds 4000113, 4000222): every bound's counterexample
+    goes higher as x nears 0 (it used to end ``unbounded`` or ``sup >= ... (reached)``), and
+    x = 0 divides by zero at step 1: the model error is the answer."""
+    m = one_location("recip", "x ** (-1) - z", {"x": (0, 0.45), "z": (0, 0)})
+    undefined_at_the_end(m, answer(m, "sup: reward", OPTS))
+
+
+@settings(max_examples=6, deadline=None)
+@given(st.sampled_from([Fraction(0), Fraction(1, 10), Fraction(1, 4)]), st.sampled_from(["sup", "inf"]),
+       st.integers(1, 3))
+def test_generated_reciprocals(lo, kind, k):
+    """k / x over x in [lo, 1/2] (generated): a model error exactly where 0 is in the range, else
+    the true bound (sup k / lo, inf 2 k, both attained) or ``unknown``, never a wrong one."""
+    m = one_location("recip", f"{k} * x ** (-1)", {"x": (lo, Fraction(1, 2))})
+    r = answer(m, f"{kind}: reward", OPTS)
+    if lo == 0:
+        undefined_at_the_end(m, r)
+        return
+    assert r.model_error is None, r
+    if r.verdict.value == "proved":
+        assert r.value == (k / lo if kind == "sup" else 2 * k) and r.attained, r
+
+
+@settings(max_examples=4, deadline=None)
+@given(st.fractions(Fraction(1, 10), Fraction(2), max_denominator=10), st.integers(1, 4), st.integers(1, 3))
+def test_generated_sqrt_dips(c, a, w):
+    """c - sqrt(x) over x in [a^2 / 100, (a + w)^2 / 100] (generated): sup c - a / 10 at the lower
+    end, exact; a proved value is exactly it and replays, a bracket holds it."""
+    lo, hi = Fraction(a * a, 100), Fraction((a + w) ** 2, 100)
+    m = one_location("dip", f"{c.numerator}/{c.denominator} - sqrt(x)", {"x": (lo, hi)})
+    r = answer(m, "sup: reward", OPTS)
+    value = c - Fraction(a, 10)
+    if r.verdict.value != "proved":
+        assert r.verdict.value == "unknown" and r.model_error is None, r
+    elif r.value is not None:
+        assert r.value == value and r.attained and end_value(m, r.trace, "sup: reward") == value, r
+    else:
+        check_bracket(m, "sup: reward", r, value)
+
+
+#: models of the long run (seed 4, LONG_CONFIG) that ended unknown: query index, what is true
+GENERATED = {
+    4000139: (0, "proved"),       # sup: reward = 349650001/3500000000 (the relaxation's 0.1 reached by no step)
+    4000113: (3, "model error"),  # sup: A2.reward: s2 ** (-1), s2 in [0, 0.45] (climbed as s2 -> 0)
+    4000222: (2, "model error"),  # inf: reward: prev(s2 ** (-2)), s2 in [0, 0.3]
+}
+
+
+@pytest.mark.parametrize("seed", sorted(GENERATED))
+def test_generated_model_of_the_long_run(seed):
+    spec = generate_model(seed, LONG_CONFIG)
+    m = loads_model(spec.yaml(), f"<seed {seed}>")
+    index, what = GENERATED[seed]
+    query = spec.queries[index].text()
+    r = answer(m, query, LONG_OPTS)
+    if what == "model error":
+        undefined_at_the_end(m, r)
+    elif r.value is not None:
+        assert r.verdict.value == "proved" and r.attained and end_value(m, r.trace, query) == r.value, r
+    else:
+        check_bracket(m, query, r)
