@@ -371,7 +371,7 @@ def _check_query(model, prop, r, options: FuzzOptions, tag, timed) -> QueryOutco
                          options.search_runs, seed=seed, exact=False, max_steps=budget)
             out["float_gap"] = fres.hit is not None
     if "error_trace" in rj:
-        bad = timed("trace", oracles.check_error_trace, model, rj["error_trace"])
+        bad = timed("trace", oracles.check_error_trace, model, rj["error_trace"], prop.body)
         out["trace_problems"] = tuple(f"model-error trace: {b}" for b in bad)
     if v in ("violated", "reachable"):
         out["trace_problems"] = tuple(timed("trace", oracles.check_trace_json, model, prop, rj))

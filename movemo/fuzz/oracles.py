@@ -587,10 +587,12 @@ def refute_claims(model: Model, claims: list, depth: int, runs: int, seed: int =
     return "one of the claims", res.hit
 
 
-def check_error_trace(model: Model, trace_json: dict) -> list[str]:
+def check_error_trace(model: Model, trace_json: dict, body=None) -> list[str]:
     """Problems of a model-error trace (SPEC 6: a reachable division by zero comes with the
     run that reaches it): every step but the last is a legal step of the exact semantics,
-    and the last one raises (division by zero, sqrt of a negative number)."""
+    and the last one raises (division by zero, sqrt of a negative number), or, for an
+    error in the query ``body`` itself, every step is legal and ``body`` raises on the
+    last post-state."""
     from movemo.verify.results import Trace
 
     trace = Trace.from_json(json.loads(json.dumps(trace_json)), model)
@@ -604,6 +606,11 @@ def check_error_trace(model: Model, trace_json: dict) -> list[str]:
             return [] if _env_ok_now(it) else [f"step {n}: the signals break the ranges or `assume`"]
         if not _env_ok(r):
             return [f"step {n}: {[v for v in r.violations if v.startswith(('signal', 'assumption'))]}"]
+    if body is not None and trace.steps:
+        try:
+            it.evaluate(body)
+        except MODEL_ERRORS:
+            return []   # the query is undefined there (its own division, sqrt, ...)
     if _float64_error(model, trace):
         return []   # undefined in float64 only (e.g. sin(x) ** -2 where float64's sin(x) ** 2 is 0)
     return [(f"the last step (k={len(trace.steps)}) does not raise: the model is defined there, over the reals "

@@ -49,7 +49,7 @@ from typing import Any
 
 import z3
 
-from movemo.lang.expr import Unary
+from movemo.lang.expr import Binary, Call, Expr, Num, Unary, iter_nodes
 from movemo.lang.model import Model
 from movemo.lang.properties import Property
 from movemo.verify import witness
@@ -281,13 +281,44 @@ def _model_error(search: _Search, inputs: list[dict], n: int) -> QueryResult:
                        None, prop.description, tuple(search.details.items()), model_error=msg, error_trace=trace)
 
 
+def _query_error(search: _Search, inputs: list[dict], n: int) -> QueryResult:
+    """The query's own expression is undefined at step ``n`` of a run on which the model is
+    defined: SPEC 6's error, located in the property file (exit 2, with the run)."""
+    model, prop = search.model, search.prop
+    pos, what = witness.locate_query_error(model, search.inv_body, inputs, n)
+    pos = pos if pos is not None else prop.pos   # (the query's operations carry the query's position)
+    msg = f"{pos if pos is not None else prop.text}: {what} at step {n}"
+    trace = witness.query_error_trace(model, prop.text, inputs, n)
+    return QueryResult(prop.text, prop.line, Verdict.UNKNOWN, "bmc", search.budget.elapsed(), f"model error: {msg}",
+                       None, prop.description, tuple(search.details.items()), model_error=msg, error_trace=trace)
+
+
 def _result(search: _Search, verdict: Verdict, engine: str, reason: str | None = None) -> QueryResult:
     p = search.prop
     return QueryResult(p.text, p.line, verdict, engine, search.budget.elapsed(), reason, None, p.description,
                        tuple(search.details.items()))
 
 
+QUERY_ERROR_DEPTH = 4  # a proof of a query with its own divisions or sqrt: its undefined steps up to here ...
+QUERY_ERROR_TRY = 1.0  # [s] ... looked for this long
+
+
+def _partial(body: Expr) -> bool:
+    """The query evaluates a division by a non-literal or a ``sqrt``: it can be undefined."""
+    return any((isinstance(n, Binary) and n.op == "/" and not isinstance(n.right, Num))
+               or (isinstance(n, Call) and n.fn == "sqrt") for n in iter_nodes(body))
+
+
 def _proved(search: _Search, engine: str) -> QueryResult:
+    """``proved`` / ``unreachable`` over the steps where the query is defined; a query that
+    divides or takes a square root is first searched for a reachable step where it is
+    undefined (SPEC 6's error in the property file: a proof over the defined steps alone
+    would hide it; the model's own errors are the sanity checks' to report)."""
+    if not search.float64 and _partial(search.inv_body) and search.full_budget is not None:
+        err = _model_error_search(search, min(search.full_budget.left(), QUERY_ERROR_TRY), query=True,
+                                  model=False, depth=max(search.bmc_depth_done, QUERY_ERROR_DEPTH))
+        if err is not None:
+            return err
     return _result(search, Verdict.PROVED if search.prop.kind == "A[]" else Verdict.UNREACHABLE, engine)
 
 
@@ -852,7 +883,8 @@ def _kind_without_runs(search: _Search) -> bool:
         search.budget = outer
 
 
-def _model_error_search(search: _Search, seconds: float, max_depth: int | None = None) -> QueryResult | None:
+def _model_error_search(search: _Search, seconds: float, max_depth: int | None = None,
+                        query: bool = False, model: bool = True, depth: int | None = None) -> QueryResult | None:
     """A run of the cone whose last step is undefined (a division by zero, ``sqrt`` of a
     negative number), shortest first up to the BMC depth: SPEC 6's model error, the
     query's answer (exit status 2, with the run).
@@ -864,20 +896,34 @@ def _model_error_search(search: _Search, seconds: float, max_depth: int | None =
     ``max_depth``: search only this deep (default: as deep as BMC got), and answer only
     where no run of that length is defined: otherwise the query gets its verdict from
     the defined runs first (``tests/verify/test_regressions_issue11.py``), and the error
-    only where that verdict would be ``unknown``."""
+    only where that verdict would be ``unknown``. ``query``: the query's own operations
+    too (``A[] sqrt(x) <= 3`` with ``x`` negative: BMC excludes the steps where the
+    property is undefined, so it finds nothing at any depth; the error is the property
+    file's, at the query's position, with a run whose every step is defined). ``model``:
+    False looks for the query's errors only; ``depth``: search this deep (default as
+    ``max_depth``, without its "no defined run" condition)."""
     if seconds <= 0.01:
         return None
     budget = search.full_budget.capped(seconds)
     enc = search.encoder(search.enc.cone, tag="err")
     solver = search.solver()
     u = enc.unroll(0)
-    for _ in range(max_depth or max(1, search.bmc_depth_done)):
+    for _ in range(depth or max_depth or max(1, search.bmc_depth_done)):
         if budget.left() <= 0:
             return None
         st = enc.extend(u)
         solver.add(st.constraints)
         solver.add(st.environment)
         undefined = [d.condition for d in st.divisions if d.undefined]
+        if query:  # the query's operations on this step's post-state (where the model is defined)
+            before = len(st.divisions)
+            _, side = search.inv(enc, st)
+            solver.add(side)
+            defined = z3.And(*[z3.Not(c) for c in undefined]) if undefined else z3.BoolVal(True)
+            mine = [z3.And(defined, d.condition) for d in st.divisions[before:] if d.undefined]
+            if not model:  # runs on which the model is defined
+                solver.add(defined)
+            undefined = (undefined if model else []) + mine
         if not undefined:
             continue
         goal = z3.Or(*undefined)
@@ -887,8 +933,11 @@ def _model_error_search(search: _Search, seconds: float, max_depth: int | None =
             m = _rational_model(solver, u.steps, solver.model(), goal, budget) or solver.model()
             inputs = witness.complete_inputs(search.model, [dict(r.signals) for r in u.read(m)])
             n = witness.first_error(search.model, inputs)
-            if n is not None:
+            if n is not None and model:
                 return _model_error(search, inputs[:n], n)
+            n = witness.query_error(search.model, search.inv_body, inputs) if query else None
+            if n is not None:
+                return _query_error(search, inputs[:n], n)
         solver.add([z3.Not(c) for c in undefined])
     return None
 
@@ -1014,7 +1063,7 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
     if held is not None:  # no verdict from the defined runs: the model error found on the way
         return dataclasses.replace(held, seconds=search.budget.elapsed())
     if use_bmc and not search.float64:  # no verdict from the defined runs: an undefined step BMC stepped around
-        found = _model_error_search(search, min(budget.left(), MODEL_ERROR_TRY))
+        found = _model_error_search(search, min(budget.left(), MODEL_ERROR_TRY), query=True)
         if found is not None:
             return found
     if use_sim:  # the last falsifier before unknown: the reserve and whatever the engines left

@@ -29,7 +29,8 @@ from movemo.trace import trace_of
 from movemo.verify.results import Trace, TraceStep
 
 __all__ = ["Replay", "replay", "complete_inputs", "nicen", "to_trace", "goal_met", "first_error",
-           "locate_error", "error_trace", "step_or_error", "shorten", "env_violations"]
+           "locate_error", "error_trace", "step_or_error", "shorten", "env_violations", "query_error",
+           "locate_query_error", "query_error_trace"]
 
 
 def exact_interpreter(model: Model) -> Interpreter:
@@ -157,6 +158,50 @@ def error_trace(model: Model, query: str, inputs: list[dict], n: int) -> Trace:
     flat = it.normalize_signals(inputs[n - 1])
     last = TraceStep(n, {k: Fraction(v) for k, v in flat.items()}, {}, {}, {}, {})
     return Trace(trace.model, trace.query, trace.steps + (last,))
+
+
+def query_error(model: Model, body, inputs: list[dict]) -> int | None:
+    """The first step of these (legal) inputs at which the model is defined but the
+    query's own expression ``body`` is not (``sqrt(x)`` of a negative signal, a division by
+    a reward that is 0): SPEC 6's error in the property file."""
+    it = exact_interpreter(model)
+    for n, sv in enumerate(inputs, 1):
+        r, _ = step_or_error(it, sv)
+        if r is None or env_violations(r):
+            return None
+        try:
+            it.evaluate(body)
+        except UNDEFINED:
+            return n
+    return None
+
+
+def locate_query_error(model: Model, body, inputs: list[dict], n: int, timeout: float = 2.0) -> tuple[Any, str]:
+    """Where the query ``body`` is undefined at step ``n`` of ``inputs``: ``(pos, what)``
+    (as :func:`locate_error`, with the query's operations in place of the model's)."""
+    from movemo.verify.encode import Encoder
+
+    enc = Encoder(model, tag="locate")
+    u = enc.unroll(n)
+    st = u.steps[-1]
+    before = len(st.divisions)
+    enc.holds(body, st)
+    s = z3.Solver()
+    s.set("timeout", max(1, int(timeout * 1000)))
+    s.add(u.constraints)
+    s.add(enc.take_side_facts())
+    s.add(enc.fix_inputs(u, inputs[:n]))
+    for d in st.divisions[before:]:
+        if d.undefined and s.check(d.condition) == z3.sat:
+            return d.pos, d.what
+    return None, "division by zero or sqrt of a negative number in the property"
+
+
+def query_error_trace(model: Model, query: str, inputs: list[dict], n: int) -> Trace:
+    """The ``n`` steps of a run whose last post-state the query cannot be evaluated on
+    (every step is defined: the model has its post-state there)."""
+    it = exact_interpreter(model)
+    return to_trace(model, query, [it.step(sv) for sv in inputs[:n]])
 
 
 def _default(lo: Fraction, hi: Fraction, typical: Fraction | None = None) -> Fraction:
