@@ -28,7 +28,8 @@ def print_report(facts: dict, out=None) -> None:
     what = facts["replay"].get("hit_meaning") or ("violation" if s["kind"] == "A[]" else "witness")
     console.print(f"[bold]{facts['model']}[/bold]: {s['query']}")
     if s.get("model_error"):
-        console.print(f"[red]the model is undefined at step {s['error_step']}[/red] "
+        console.print(f"[red]the {'query' if s.get('error_in') == 'query' else 'model'} is undefined at step "
+                      f"{s['error_step']}[/red] "
                       f"({s['steps']} defined step(s) replayed)")
     t = Table(title=f"{what} over {s['steps']} steps", title_justify="left", box=None)
     for col in ("execution", f"{what} at step", "note"):

@@ -127,6 +127,7 @@ class ReplayResult:
     notes: tuple[str, ...] = field(default=())
     model_error: str | None = None  # ``file:line:col: ...`` where the model is undefined
     error_step: int | None = None   # the trace step at which it is (not in ``steps``)
+    error_in: str | None = None     # "model", or "query" (the query's own division, sqrt, ...)
     lasso: dict | None = None       # a lasso's loop check (see the module docstring)
     float_diff: FloatDiff | None = None  # where the reals and float64 differ on the trace's inputs
 
@@ -149,7 +150,7 @@ class ReplayResult:
                 "float_hit": self.float_hit, "monitor_hit": self.monitor_hit,
                 "monitor_kind": self.monitor_kind, "dt": self.dt,
                 "disagreements": self.disagreements, "notes": list(self.notes),
-                "model_error": self.model_error, "error_step": self.error_step,
+                "model_error": self.model_error, "error_step": self.error_step, "error_in": self.error_in,
                 "lasso": self.lasso,
                 "float_diff": None if self.float_diff is None else self.float_diff.to_json(),
                 "steps": [s.to_json() for s in self.steps]}
@@ -210,6 +211,11 @@ def _plain(v: Any) -> Any:
     return v
 
 
+class QueryUndefined(Exception):
+    """The query's own expression is undefined on a step the model is defined on (its
+    division by zero, ``sqrt`` of a negative number): SPEC 6's error in the property file."""
+
+
 class _Execution:
     """One interpreter plus property judging (``prev`` refers to the step before)."""
 
@@ -220,8 +226,11 @@ class _Execution:
 
     def step(self, flat: dict) -> tuple[StepResult, bool]:
         r = self.interp.step(flat)
-        value = bool(evaluate(self.model, self.prop.body, r, self._prev or r.signals,
-                              exact=self.exact))
+        try:
+            value = bool(evaluate(self.model, self.prop.body, r, self._prev or r.signals,
+                                  exact=self.exact))
+        except UNDEFINED as e:
+            raise QueryUndefined(str(e)) from e
         self._prev = r.signals
         return r, value
 
@@ -269,16 +278,24 @@ def replay_trace(doc: TraceDoc, model: Model, query: str | None = None,
     monitor = monitor or MonitorRunner(model)
     monitor.reset()
     steps, prev_float, inputs, error, exact_rewards = [], None, [], None, []
+    query_error = False
     for ts in doc.steps:
         flat = float_signals(ts, model)
         inputs.append(exact_signals(ts, model))
         try:
             re_, ve = exact.step(inputs[-1])
+        except QueryUndefined as e:
+            error, query_error = (ts.k, f"{_query_place(prop, doc)}: the query is undefined ({e}) at step {ts.k}"), True
+            break
         except UNDEFINED as e:
             error = _located_error(model, doc, inputs, ts, e, "")
             break
         try:
             rf, vf = flt.step(flat)
+        except QueryUndefined as e:
+            why = f"the query is undefined ({e}) in float64 (defined over the reals)"
+            error, query_error = (ts.k, f"{_query_place(prop, doc)}: {why} at step {ts.k}"), True
+            break
         except UNDEFINED as e:  # float64 only: rounding made a divisor 0 (the reals are defined)
             error = _located_error(model, doc, inputs, ts, e, " in float64 (defined over the reals)")
             break
@@ -302,10 +319,11 @@ def replay_trace(doc: TraceDoc, model: Model, query: str | None = None,
     if error is None:
         return result
     k, message = error
-    text = f"the model is undefined at step {k} of the trace: {message}"
+    text = f"the {'query' if query_error else 'model'} is undefined at step {k} of the trace: {message}"
     if steps and prop.text != NO_QUERY:
         text += f"; the query on steps 1..{k - 1}: {result.message}"
     return dataclasses.replace(result, status=Status.MODEL_ERROR, model_error=message, error_step=k,
+                               error_in="query" if query_error else "model",
                                message=text)
 
 
@@ -400,6 +418,13 @@ def _non_finite(model: Model, doc: TraceDoc, ts, rf: StepResult, e: Exception) -
             loc = a.location(rf.locations[a.name])
             return f"{loc.pos}: the reward of {a.name}.{loc.name} is {v} in float64 at step {ts.k} ({e})"
     return f"{doc.source}: steps[{ts.k - 1}]: {e} at step {ts.k}"
+
+
+def _query_place(prop: Property, doc: TraceDoc) -> str:
+    """The query's file position where it came from a property file, else the trace's query."""
+    if prop.pos is not None and not prop.pos.file.startswith("<"):
+        return str(prop.pos)
+    return f"{doc.source}: query"
 
 
 def _located_error(model: Model, doc: TraceDoc, inputs: list[dict], ts, e: Exception,

@@ -264,6 +264,7 @@ def _facts(model, doc, result, sim_section, data, files, trace_file) -> dict:
         "monitor_hit": result.monitor_hit, "monitor_kind": result.monitor_kind,
         "monitor_disagreements": len(result.disagreements), "steps": len(result.steps),
         "model_error": result.model_error, "error_step": result.error_step,
+        "error_in": result.error_in,
         "lasso": result.lasso, "region": data.get("region"),
         "float_diff": _float_diff_summary(result),
     }

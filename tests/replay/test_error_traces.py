@@ -210,3 +210,25 @@ def test_generated_models_replay_their_error_traces(spec, k, seed):
     assert res.model_error and not res.disagreements
     if n == k and "Zerr" in res.model_error:
         assert "the reward of Zerr.z0" in res.model_error
+
+
+def test_a_query_error_trace_replays_as_the_querys_error(tmp_path):
+    """``A[] sqrt(x - 50) <= 3`` is undefined on every step (x <= 40): verify answers the
+    property file's error with a run of defined steps, and replay says the query is
+    undefined there (not the model), exit 2."""
+    _, mpath = _model(ONE_STEP.replace("1 / (x - 10)", "x"), tmp_path)
+    (tmp_path / "p.q").write_text("A[] sqrt(x - 50) <= 3\n")
+    runner = CliRunner()
+    v = runner.invoke(cli, ["verify", str(mpath), str(tmp_path / "p.q"), "--json", "--no-sanity"])
+    assert v.exit_code == 2, v.output
+    res = json.loads(v.stdout)["results"][0]
+    assert res["model_error"].startswith(f"{tmp_path / 'p.q'}:1:1: sqrt of a negative number in the property")
+    trace = res["error_trace"]
+    assert trace["steps"][-1]["locations"] == {"A": "s0"}  # the model is defined at the last step
+    r = runner.invoke(cli, ["replay", _write(tmp_path, trace), "--model", str(mpath), "-o", str(tmp_path / "out"),
+                            "--no-sim", "--json"])
+    assert r.exit_code == 2 and "Traceback" not in r.output, r.output
+    facts = json.loads((tmp_path / "out" / "replay.json").read_text())
+    assert facts["summary"]["status"] == Status.MODEL_ERROR and facts["summary"]["error_in"] == "query"
+    assert "the query is undefined (sqrt of a negative number" in facts["summary"]["model_error"]
+    assert (tmp_path / "out" / "plot.png").exists()
