@@ -923,20 +923,31 @@ class Encoder:
         assumptions first, and one that divides by zero is a model error too). An
         assumption encoded through an over-approximation (``s == sin(v)``) marks ``step``
         approximated: a candidate through it may break the real assumption."""
-        out = [z3.And(sig[el.key] >= q(self.signal_range(el)[0]), sig[el.key] <= q(self.signal_range(el)[1]))
-               for el in self.elements]
-        st = StepTerms(0, sig, prev, None, None, {}, {})  # type: ignore[arg-type]  # no state: assumptions read inputs
-        w = _ToZ3(self, st, _Env(sig, prev, {}, {}, {}, {}))
-        texts = {id(a): t for a, t in zip(self.model.assumptions, self.model.assumption_texts)}
-        for a in self.assumptions:
-            w.where = f"the assumption `{texts.get(id(a), '?')}`"
-            out.append(w.walk(a))
-        out.extend(st.constraints)
+        out = self.ranges(sig)
+        terms, st = self.assumption_terms(sig, prev)
+        out += terms + st.constraints
         if divisions is not None:
             divisions.extend(st.divisions)
         if step is not None and st.approximated:
             step.approximated = True
         return out
+
+    def ranges(self, sig) -> list:
+        """The signal ranges of one step's inputs ``sig``."""
+        return [z3.And(sig[el.key] >= q(self.signal_range(el)[0]), sig[el.key] <= q(self.signal_range(el)[1]))
+                for el in self.elements]
+
+    def assumption_terms(self, sig, prev) -> tuple[list, StepTerms]:
+        """The cone's ``assume`` terms on one step's inputs, and the terms' own step
+        record (side facts in ``constraints``, their divisions, whether approximated)."""
+        st = StepTerms(0, sig, prev, None, None, {}, {})  # type: ignore[arg-type]  # no state: assumptions read inputs
+        w = _ToZ3(self, st, _Env(sig, prev, {}, {}, {}, {}))
+        texts = {id(a): t for a, t in zip(self.model.assumptions, self.model.assumption_texts)}
+        terms = []
+        for a in self.assumptions:
+            w.where = f"the assumption `{texts.get(id(a), '?')}`"
+            terms.append(w.walk(a))
+        return terms, st
 
     def step(self, pre: StateVars, k: int, sig: Mapping[str, Any] | None = None,
              rewards: bool = True) -> StepTerms:

@@ -319,6 +319,40 @@ def _divisions(model, one: _OneStep, end: float, depth: int) -> list[Finding]:
 SIM_ERROR_SECONDS = 1.5
 
 
+def _assumption_errors(model: Model, end: float) -> list[Finding]:
+    """An ``assume`` that is undefined on an input inside the signal ranges (``s0 ==
+    exp(sqrt(s0))`` with ``s0`` negative): the reference semantics evaluates every
+    assumption of the step and raises there, a model error at step 1, whatever the other
+    assumptions say. The step search of :func:`_divisions` asks for the assumptions to
+    hold, which an undefined one cannot (fuzz seed 5000153 read as "no run": the error
+    was missed); here only the ranges are asked for."""
+    if not model.assumptions:
+        return []
+    enc = Encoder(model, cone_of(model, (), everything=True), tag="sanity-assume")
+    u = enc.unroll(1)
+    st = u.steps[0]
+    _, env = enc.assumption_terms(st.sig, st.prev)
+    divs = [d for d in env.divisions if d.undefined]
+    if not divs:
+        return []
+    s = z3.Solver()
+    s.add(st.constraints)
+    s.add(enc.ranges(st.sig))
+    s.add(env.constraints)
+    out, seen = [], set()
+    for d in divs:
+        key = d.what + "|" + str(d.pos)
+        if key in seen or time.monotonic() > end:
+            continue
+        seen.add(key)
+        t = _reaching_trace(model, enc, u, s, d.condition, 1, True)
+        if t is not None:
+            out.append(Finding("error", _division_kind(d), f"{_at(d.pos, model)}: {d.what} can happen "
+                                                           "(reached at step 1)", _at(d.pos, model),
+                               (("step", 1), ("trace", t))))
+    return out
+
+
 def _simulated_error(model, out: list[Finding], depth: int, seconds: float) -> list[Finding]:
     """Where the solver left a division open (gave up, or found no run in time): runs of
     the exact semantics (:func:`movemo.verify.simulate.model_error_run`). A run that
@@ -557,6 +591,11 @@ def _one_range(model, lemmas, expr, what, name, lo0, hi0, end, bounds, hints=Non
         else:
             res.append((None, "unknown"))
     (lo, lo_k), (hi, hi_k) = res
+    if lo is not None and hi is not None and lo > hi:  # the bounds of no step at all: no input meets the environment
+        bounds[name] = (None, None)
+        return Finding("info", "reward-range", f"{model.source}: {what} has no value: no step is possible "
+                                               "(no input meets the signal ranges and the assumptions)",
+                       model.source, (("automaton", name), ("range", None), ("exact", False)))
     bounds[name] = (lo, hi)
     exact = lo_k == hi_k == "attained"
     show = lambda v: "?" if v is None else f"{float(v):g}"  # noqa: E731
@@ -607,7 +646,11 @@ def run_sanity_checks(model: Model, timeout: float = 10.0, lemmas=None, depth: i
     by_part: dict[str, list[Finding]] = {}
     if "errors" in parts:
         # the rewards' divisions need the rewards encoded: only pay for that when there are some
-        by_part["errors"] = _divisions(model, _OneStep(model, lemmas, rewards=_reward_divides(model)), end, depth)
+        errors = _assumption_errors(model, end)
+        known = [f.message.split(" can happen")[0] + " " for f in errors]  # "FILE: what "
+        errors += [f for f in _divisions(model, _OneStep(model, lemmas, rewards=_reward_divides(model)), end, depth)
+                   if not any(f.message.startswith(k) for k in known)]
+        by_part["errors"] = errors
     if "structure" in parts:
         out = _environment(model, end)
         out += _locations_and_edges(model, _OneStep(model, lemmas), end)
