@@ -93,14 +93,7 @@ class Candidate:
         return hit[1]
 
     def _fits(self, enc: Encoder) -> bool:
-        c = enc.cone
-        if self.kind in ("range", "interval"):
-            return self.name in c.variables or self.name in c.clocks
-        if self.kind == "init":
-            return True
-        r = reads(self.atom)
-        return (self.automaton in c.automata and r.automata <= c.automata and r.variables <= c.variables
-                and r.clocks <= c.clocks and r.all_signals <= c.signals)
+        return _fits_cone(self, enc.cone)
 
     def term(self, enc: Encoder, s: StateVars, atoms: dict | None = None) -> Any:
         """The candidate as a Z3 term on state ``s``. ``atoms`` (``id(atom) -> (atom, term)``)
