@@ -17,6 +17,7 @@ defines a ``walk_<NodeClass>`` method for every one of them: a missing one is a
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -253,8 +254,11 @@ def _num_text(v: Fraction) -> str:
     sign = "-" if v < 0 else ""
     if v.denominator == 1:
         return sign + _int_text(abs(v.numerator))
-    f = float(v)
-    if Fraction(repr(f)) == v:
+    try:
+        f = float(v)
+    except OverflowError:  # beyond float64 (an exact value of exp(exp(6.6))): the fraction
+        f = math.inf
+    if math.isfinite(f) and Fraction(repr(f)) == v:
         return repr(f)
     return f"({sign}{_int_text(abs(v.numerator))}/{_int_text(v.denominator)})"
 

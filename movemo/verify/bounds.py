@@ -35,6 +35,7 @@ is not tight is never reported as the value.
 from __future__ import annotations
 
 import dataclasses
+import decimal
 import math
 from fractions import Fraction
 from typing import Any
@@ -598,9 +599,21 @@ def _tolerance(v: Fraction) -> Fraction:
     """How far below a proved ``sup`` (above an ``inf``) a reached value may be for the two
     to be an answer: half of :data:`BRACKET_REL` of ``v``, or one float64 ulp where that is
     more (rounded outward to float64, the bracket stays within :data:`BRACKET_REL`, or 3 ulps)."""
-    f = float(v)
+    try:
+        f = float(v)
+    except OverflowError:  # beyond float64 (exp(exp(6.6)) over the reals): relative only
+        f = math.inf
     ulp = Fraction(math.ulp(f)) if math.isfinite(f) else Fraction(0)
     return max(abs(v) * BRACKET_REL / 2, ulp)  # (half: the ends are then rounded outward to float64)
+
+
+def _text(v: Fraction) -> str:
+    """``repr`` of the float64 number ``v`` (the bracket ends are float64 numbers where they
+    can be), or 17 significant digits of a value beyond float64's range."""
+    try:
+        return repr(float(v))
+    except OverflowError:
+        return f"{decimal.Decimal(v.numerator) / decimal.Decimal(v.denominator):.16e}"
 
 
 def _bracket(model, prop, options, lemmas, budget, sign, v, engine) -> QueryResult | None:
@@ -630,10 +643,9 @@ def _bracketed(prop, budget, engine, sign, proved: Fraction, reached: Fraction, 
     word = "sup" if sign > 0 else "inf"
     lo, hi = (_to_float(reached, -1), _to_float(proved, 1)) if sign > 0 else \
         (_to_float(proved, -1), _to_float(reached, 1))
-    bound, reach = (f"{float(hi)!r}", f"{float(lo)!r} or more") if sign > 0 else \
-        (f"{float(lo)!r}", f"{float(hi)!r} or less")
+    bound, reach = (_text(hi), f"{_text(lo)} or more") if sign > 0 else (_text(lo), f"{_text(hi)} or less")
     return _result(prop, Verdict.PROVED, engine, budget, trace=trace, bracket=(lo, hi),
-                   reason=f"{word} in [{float(lo)!r}, {float(hi)!r}]: {bound} bounds every step, the trace "
+                   reason=f"{word} in [{_text(lo)}, {_text(hi)}]: {bound} bounds every step, the trace "
                           f"reaches {reach}")
 
 
@@ -676,4 +688,9 @@ def _reached(model, cond, objective, inputs, floor: Fraction) -> Fraction:
 
 
 def _fmt(v: Fraction) -> str:
-    return str(v.numerator) if v.denominator == 1 else f"{float(v):.6g}"
+    if v.denominator == 1:
+        return str(v.numerator)
+    try:
+        return f"{float(v):.6g}"
+    except OverflowError:
+        return f"{decimal.Decimal(v.numerator) / decimal.Decimal(v.denominator):.5e}"

@@ -142,11 +142,11 @@ class QueryResult:
         if self.description:
             out["description"] = self.description
         if self.value is not None:
-            out["value"] = float(self.value)
+            out["value"] = json_number(self.value)
             out["value_exact"] = exact_text(self.value)
             out["attained"] = bool(self.attained)
         if self.bracket is not None:
-            out["bracket"] = [float(self.bracket[0]), float(self.bracket[1])]
+            out["bracket"] = [json_number(self.bracket[0]), json_number(self.bracket[1])]
             out["bracket_exact"] = [exact_text(self.bracket[0]), exact_text(self.bracket[1])]
         if self.region is not None:
             out["region"] = self.region

@@ -207,7 +207,9 @@ def _reaching_trace(model, enc, u, s, cond, k: int, undefined: bool = True) -> d
                 if n is not None:
                     return witness.error_trace(model, "", inputs, n).to_json()
             elif _float_overflows(model, inputs):  # the failing step with its signals only, as for divisions
-                return witness.error_trace(model, "", inputs, len(inputs)).to_json()
+                # (the exact semantics may refuse an earlier step already: exp of a value past 4096 bits)
+                n = witness.first_error(model, inputs) or len(inputs)
+                return witness.error_trace(model, "", inputs, n).to_json()
             pins = enc.pin_transcendental(m)
             if not pins:
                 return None
