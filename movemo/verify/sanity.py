@@ -601,8 +601,12 @@ def _one_range(model, lemmas, expr, what, name, lo0, hi0, end, bounds, hints=Non
     bounds[name] = (lo, hi)
     exact = lo_k == hi_k == "attained"
     show = lambda v: "?" if v is None else f"{float(v):g}"  # noqa: E731
-    msg = f"{model.source}: {what} lies in [{show(lo)}, {show(hi)}]" + (
-        " (both ends reached)" if exact else " (a proved bound; an end may not be reached)")
+    if lo is None and hi is None:
+        msg = f"{model.source}: {what}: no bound found (the solver gave up on both ends)"
+    else:
+        msg = f"{model.source}: {what} lies in [{show(lo)}, {show(hi)}]" + (
+            " (both ends reached)" if exact else " (a proved bound; an end may not be reached)" if None not in (lo, hi)
+            else " (a proved bound on one side; ?: the solver gave up on the other)")
     return Finding("info", "reward-range", msg, model.source,
                    (("automaton", name),
                     ("range", [None if lo is None else float(lo), None if hi is None else float(hi)]),

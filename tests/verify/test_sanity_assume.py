@@ -60,6 +60,8 @@ def test_the_shrunk_fuzz_model_reports_the_assumptions_sqrt():
     found, errs = _errors(model)
     assert [f.message for f in errs] == [
         "model.yaml: sqrt of a negative number in the assumption `(s0 == g0(s0, s0))` can happen (reached at step 1)"]
+    assert "model.yaml: the combined reward: no bound found (the solver gave up on both ends)" in [
+        f.message for f in found if f.kind == "reward-range"]  # not "[?, ?] (a proved bound ...)"
     ranges = [f.message for f in found if f.kind == "reward-range" and "A1" in f.message]
     assert ranges == [("model.yaml: the reward of A1 has no value: no step is possible (no input meets the signal "
                        "ranges and the assumptions)")]
