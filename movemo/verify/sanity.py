@@ -240,14 +240,20 @@ def _float_overflows(model, inputs: list[dict]) -> bool:
 REFINE_ROUNDS = 4
 
 
-def _divisions(model, one: _OneStep, end: float, depth: int) -> list[Finding]:
+def _key(d) -> str:
+    """One division, sqrt or exp of the model (the same one on every step)."""
+    return d.what + "|" + str(d.pos)
+
+
+def _divisions(model, one: _OneStep, end: float, depth: int, settled: frozenset[str] = frozenset()
+               ) -> list[Finding]:
     """Divisions by zero, sqrt of negatives (undefined) and exp overflows (+inf in float64).
 
     A one-step check from lemma states says which can happen at all; BMC from the
     initial state then looks for each one, along runs that are defined up to there
     (an earlier division by zero would have stopped the run), and the run it finds
     is replayed and attached as ``trace`` (its last step has signals only where the
-    model is undefined).
+    model is undefined). ``settled``: the :func:`_key` of those already reported.
     """
     divs = {i: d.condition for i, d in enumerate(one.st.divisions)}
     if not divs:
@@ -262,7 +268,7 @@ def _divisions(model, one: _OneStep, end: float, depth: int) -> list[Finding]:
         reached: dict[str, int] = {}
         candidates: dict[str, int] = {}  # hit by the exact encoding, but no replayed run
         traces: dict[str, dict] = {}
-        open_what = {one.st.divisions[i].what + "|" + str(one.st.divisions[i].pos) for i in possible}
+        open_what = {_key(one.st.divisions[i]) for i in possible} - settled
         for k in range(1, depth + 1):
             if not open_what or time.monotonic() > end:
                 break
@@ -272,7 +278,7 @@ def _divisions(model, one: _OneStep, end: float, depth: int) -> list[Finding]:
             conds: dict = {}
             undefined: dict = {}
             for d in st.divisions:
-                key = d.what + "|" + str(d.pos)
+                key = _key(d)
                 if key in open_what:
                     conds[key] = z3.Or(conds[key], d.condition) if key in conds else d.condition
                     undefined[key] = d.undefined
@@ -291,8 +297,8 @@ def _divisions(model, one: _OneStep, end: float, depth: int) -> list[Finding]:
         seen = set()
         for i in sorted(possible):
             d = one.st.divisions[i]
-            key = d.what + "|" + str(d.pos)
-            if key in seen:
+            key = _key(d)
+            if key in seen or key in settled:
                 continue
             seen.add(key)
             if key in reached:
@@ -321,37 +327,38 @@ def _divisions(model, one: _OneStep, end: float, depth: int) -> list[Finding]:
 SIM_ERROR_SECONDS = 1.5
 
 
-def _assumption_errors(model: Model, end: float) -> list[Finding]:
+def _assumption_errors(model: Model, end: float) -> dict[str, Finding]:
     """An ``assume`` that is undefined on an input inside the signal ranges (``s0 ==
     exp(sqrt(s0))`` with ``s0`` negative): the reference semantics evaluates every
     assumption of the step and raises there, a model error at step 1, whatever the other
     assumptions say. The step search of :func:`_divisions` asks for the assumptions to
     hold, which an undefined one cannot (fuzz seed 5000153 read as "no run": the error
-    was missed); here only the ranges are asked for."""
+    was missed); here only the ranges are asked for. Keyed by :func:`_key`."""
     if not model.assumptions:
-        return []
+        return {}
     enc = Encoder(model, cone_of(model, (), everything=True), tag="sanity-assume")
     u = enc.unroll(1)
     st = u.steps[0]
     _, env = enc.assumption_terms(st.sig, st.prev)
     divs = [d for d in env.divisions if d.undefined]
     if not divs:
-        return []
+        return {}
     s = z3.Solver()
     s.add(st.constraints)
     s.add(enc.ranges(st.sig))
     s.add(env.constraints)
-    out, seen = [], set()
+    out: dict[str, Finding] = {}
+    tried = set()
     for d in divs:
-        key = d.what + "|" + str(d.pos)
-        if key in seen or time.monotonic() > end:
+        key = _key(d)
+        if key in tried or time.monotonic() > end:
             continue
-        seen.add(key)
+        tried.add(key)
         t = _reaching_trace(model, enc, u, s, d.condition, 1, True)
         if t is not None:
-            out.append(Finding("error", _division_kind(d), f"{_at(d.pos, model)}: {d.what} can happen "
+            out[key] = Finding("error", _division_kind(d), f"{_at(d.pos, model)}: {d.what} can happen "
                                                            "(reached at step 1)", _at(d.pos, model),
-                               (("step", 1), ("trace", t))))
+                               (("step", 1), ("trace", t)))
     return out
 
 
@@ -652,11 +659,9 @@ def run_sanity_checks(model: Model, timeout: float = 10.0, lemmas=None, depth: i
     by_part: dict[str, list[Finding]] = {}
     if "errors" in parts:
         # the rewards' divisions need the rewards encoded: only pay for that when there are some
-        errors = _assumption_errors(model, end)
-        known = [f.message.split(" can happen")[0] + " " for f in errors]  # "FILE: what "
-        errors += [f for f in _divisions(model, _OneStep(model, lemmas, rewards=_reward_divides(model)), end, depth)
-                   if not any(f.message.startswith(k) for k in known)]
-        by_part["errors"] = errors
+        settled = _assumption_errors(model, end)
+        by_part["errors"] = list(settled.values()) + _divisions(
+            model, _OneStep(model, lemmas, rewards=_reward_divides(model)), end, depth, frozenset(settled))
     if "structure" in parts:
         out = _environment(model, end)
         out += _locations_and_edges(model, _OneStep(model, lemmas), end)

@@ -40,6 +40,15 @@ OPTS = VerifyOptions(depth=15, timeout=20.0, jobs=1)
 ROOMY = VerifyOptions(depth=15, timeout=60.0, jobs=1)
 
 
+def bracket_around(r, true):
+    """``r`` is a proved bracket holding the value ``true()`` (computed at 50 digits)."""
+    assert r.verdict.value == "proved" and r.bracket is not None, r
+    lo, hi = r.bracket
+    with mpmath.workdps(50):
+        assert mpmath.mpf(lo.numerator) / lo.denominator <= true() <= mpmath.mpf(hi.numerator) / hi.denominator
+    return lo, hi
+
+
 # -- path-sensitive intervals -----------------------------------------------------------
 def clamped_exp():
     """r drifts without bound (r += v); the reward exp(clamp(r, -1, 1)) stays in [1/e, e]."""
@@ -139,11 +148,7 @@ def sin_of_reward():
 
 def test_sup_through_a_reward_symbol_is_bracketed():
     r = answer(sin_of_reward(), "sup: reward", ROOMY)
-    assert r.verdict.value == "proved" and r.bracket is not None, r
-    with mpmath.workdps(50):
-        true = 5 + mpmath.sin(10) + mpmath.mpf(45) / 100
-        lo, hi = r.bracket
-        assert mpmath.mpf(lo.numerator) / lo.denominator <= true <= mpmath.mpf(hi.numerator) / hi.denominator
+    lo, hi = bracket_around(r, lambda: 5 + mpmath.sin(10) + mpmath.mpf(45) / 100)
     assert hi - lo <= Fraction(1, 10 ** 9)
 
 
@@ -193,11 +198,7 @@ def cos_near_pi():
 
 def test_sup_of_exp_of_cos_is_bracketed():
     r = answer(cos_near_pi(), "sup: reward", ROOMY)
-    assert r.verdict.value == "proved" and r.bracket is not None, r
-    with mpmath.workdps(50):
-        true = mpmath.exp(mpmath.cos(mpmath.mpf(1) / 10 ** 9 - mpmath.mpf(5) / 2))
-        lo, hi = r.bracket
-        assert mpmath.mpf(lo.numerator) / lo.denominator <= true <= mpmath.mpf(hi.numerator) / hi.denominator
+    bracket_around(r, lambda: mpmath.exp(mpmath.cos(mpmath.mpf(1) / 10 ** 9 - mpmath.mpf(5) / 2)))
 
 
 # -- exp's refinement near a spurious point ------------------------------------------------
@@ -444,11 +445,8 @@ reward: sum
 def test_generated_4000282_sin_of_a_constant_reward():
     model = loads_model(FUZZ_4000282, "fuzz_4000282.yaml")
     r = answer(model, "sup: reward", ROOMY)
-    assert r.verdict.value == "proved" and r.bracket is not None, r
-    with mpmath.workdps(50):
-        true = 5 + mpmath.sin(10) + mpmath.mpf(45) / 100  # A1 leaves l2 at once: 5 + sin(10) + max(s2)
-        lo, hi = r.bracket
-        assert mpmath.mpf(lo.numerator) / lo.denominator <= true <= mpmath.mpf(hi.numerator) / hi.denominator
+    # A1 leaves l2 at once: 5 + sin(10) + max(s2)
+    bracket_around(r, lambda: 5 + mpmath.sin(10) + mpmath.mpf(45) / 100)
 
 
 def test_generated_4000481_reward_of_an_unbounded_clock():
@@ -513,11 +511,8 @@ reward: {weights: {A0: 0.1, A1: 3, A2: 0.44999999999999999999}}
 def test_generated_4000572_exp_of_cos_of_a_signal():
     model = loads_model(FUZZ_4000572, "fuzz_4000572.yaml")
     r = answer(model, "sup: A1.reward", ROOMY)
-    assert r.verdict.value == "proved" and r.bracket is not None, r
-    with mpmath.workdps(50):  # A1 stays in l0 (b0 stays true): exp(cos(s1 - 2.5)), s1 <= 2e-9
-        true = mpmath.exp(mpmath.cos(2 * mpmath.mpf(1) / 10 ** 9 - mpmath.mpf(5) / 2))
-        lo, hi = r.bracket
-        assert mpmath.mpf(lo.numerator) / lo.denominator <= true <= mpmath.mpf(hi.numerator) / hi.denominator
+    # A1 stays in l0 (b0 stays true): exp(cos(s1 - 2.5)), s1 <= 2e-9
+    bracket_around(r, lambda: mpmath.exp(mpmath.cos(2 * mpmath.mpf(1) / 10 ** 9 - mpmath.mpf(5) / 2)))
 
 
 def test_generated_4000021_clamp_of_reward():
