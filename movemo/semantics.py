@@ -236,11 +236,13 @@ class Interpreter(StepWalker):
     Args:
         model: the checked model.
         exact: use rationals (the verifier's reals) instead of float64.
+        ops: an exact number domain other than :class:`ExactOps` (for example
+            :class:`movemo.balls.CheckedExactOps`, which decides comparisons over the reals).
     """
 
-    def __init__(self, model: Model, exact: bool = False):
+    def __init__(self, model: Model, exact: bool = False, ops: type[ExactOps] | None = None):
         self.model = model
-        self.ops = ExactOps if exact else FloatOps
+        self.ops = ops if ops is not None else ExactOps if exact else FloatOps
         self.program = model.program
         self._eval = _Eval(self.ops, self)
         # evaluate()'s desugared trees by the id of the tree asked for (the tree is kept

@@ -28,9 +28,11 @@ def print_report(facts: dict, out=None) -> None:
     what = facts["replay"].get("hit_meaning") or ("violation" if s["kind"] == "A[]" else "witness")
     console.print(f"[bold]{facts['model']}[/bold]: {s['query']}")
     if s.get("model_error"):
-        console.print(f"[red]the {'query' if s.get('error_in') == 'query' else 'model'} is undefined at step "
+        query = s.get("error_in") == "query"
+        console.print(f"[red]the {'query' if query else 'model'} is undefined at step "
                       f"{s['error_step']}[/red] "
-                      f"({s['steps']} defined step(s) replayed)")
+                      + (f"(the model is defined there; the {s['steps']} step(s) before it replayed)" if query
+                         else f"({s['steps']} defined step(s) replayed)"))
     t = Table(title=f"{what} over {s['steps']} steps", title_justify="left", box=None)
     for col in ("execution", f"{what} at step", "note"):
         t.add_column(col)

@@ -415,7 +415,55 @@ def monitor_mismatches(model: Model, runs: list[list[dict]], paths: Iterable[str
                         out.append(f"{where}: clock {c} {state[f'clock:{c}'][0]!r} != {res.clocks[c]!r}")
                 if out:
                     return out + [f"signals of {where}: {seq[:k]}"]
+        if path in ("vector", "c") and runs:
+            out += _batched_mismatches(model, runs, path)
+            if out:
+                return out
     return out
+
+
+BATCH_ENVS = 5  # the C kernel steps 4 environments per chunk and the rest one by one: both run
+
+
+def _batched_mismatches(model: Model, runs: list[list[dict]], path: str) -> list[str]:
+    """All runs at once, one per environment of a monitor of at least :data:`BATCH_ENVS`
+    environments (runs repeated to fill it), against the float64 reference of each: the
+    batched kernels (the C kernel's 4-environment chunks, numpy's arrays) meet what
+    ``n_envs=1`` never does. Up to the first step at which a run ends or the reference
+    raises on one of them (the monitor steps every environment together)."""
+    import numpy as np
+
+    from movemo.monitor import NonFiniteReward, compile_model
+
+    keys = [e.key for e in model.signal_elements]
+    n = max(BATCH_ENVS, len(runs))
+    seqs = [runs[i % len(runs)] for i in range(n)]
+    mon = compile_model(model, n_envs=n, path=path, policy="warn", stats=False)
+    refs = [Interpreter(model) for _ in range(n)]
+    for k in range(min(len(seq) for seq in seqs)):
+        try:
+            res = [ref.step(seq[k]) for ref, seq in zip(refs, seqs)]
+        except MODEL_ERRORS:
+            break
+        try:
+            with np.errstate(all="ignore"):
+                total = mon.step(np.array([[float(seq[k][key]) for key in keys] for seq in seqs]))
+        except NonFiniteReward:
+            break  # judged env by env above
+        out = []
+        for i, r in enumerate(res):
+            where = f"path {path} batched ({n} envs) env {i} step {k + 1}"
+            for a in model.automata:
+                got = a.location_names[int(mon.locations[a.name][i])]
+                if got != r.locations[a.name]:
+                    out.append(f"{where}: location {a.name} {got} != {r.locations[a.name]}")
+                if _bits(mon.rewards[a.name][i]) != _bits(r.rewards[a.name]):
+                    out.append(f"{where}: reward {a.name} {mon.rewards[a.name][i]!r} != {r.rewards[a.name]!r}")
+            if _bits(total[i]) != _bits(r.rewards["reward"]):
+                out.append(f"{where}: reward {total[i]!r} != {r.rewards['reward']!r}")
+        if out:
+            return out + [f"signals of env {i}: {seqs[i][:k + 1]}" for i in range(n)][:2]
+    return []
 
 
 # ---------------------------------------------------------------- UPPAAL

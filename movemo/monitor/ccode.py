@@ -24,6 +24,15 @@ environments; ``min``/``max`` are ``minsd``/``maxsd``. Location changes are coun
 after each sub-block of envs, from a copy of its locations before the step and the
 locations after it (:func:`_change_counter`).
 
+Where nothing in the step can fail (:func:`vector_ok`) and the step calls libm at most
+:data:`VECTOR_MAX_LIBM` times, a sub-block is stepped :data:`LANES` envs at a time in
+GCC vector extensions (:class:`VStep`, :class:`VCode`): every guard of every location
+as a mask, the first enabled edge by ``pend`` masks in file order, updates and rewards
+by bit selects, libm called lane by lane (the same calls); the scalar body steps the
+rest of the sub-block. Each lane computes the operations the scalar body computes
+(IEEE ``+ - * /`` and comparisons lane by lane, no contraction), so the results are
+bit for bit the same; what differs is only what is evaluated and thrown away.
+
 Source comes only from the checked tree: mangled names (``s[3]`` element 3 of the
 flat signal row, ``p3`` its previous value, ``v0`` variable 0, ``c0`` clock 0, ``L2``
 automaton 2's location) and constants as exact hex-float literals of
@@ -55,6 +64,7 @@ import ctypes
 import hashlib
 import os
 import platform
+import re
 import shutil
 import stat
 import subprocess
@@ -66,18 +76,24 @@ from pathlib import Path
 
 from movemo.lang.expr import (
     BOOL,
+    At,
+    AutoReward,
     Binary,
     BoolLit,
     Call,
+    Clock,
     Expr,
     Ite,
     Num,
     Pow,
+    Signal,
+    TotalReward,
     Unary,
+    Var,
     iter_nodes,
 )
 from movemo.lang.model import Model
-from movemo.monitor.layout import LeafNames, signal_columns
+from movemo.monitor.layout import LeafNames, monitor_expressions, signal_columns
 from movemo.step import AdvanceClocks, Combined, Rewards, StepWalker, Switch, Update
 
 __all__ = ["CCode", "CStep", "CCompileError", "CKernel", "c_source", "load_kernel", "find_compiler",
@@ -371,6 +387,263 @@ class CStep(StepWalker):
         self.lines.append(f"        R_ = {self.g.walk(ins.expr)};")
 
 
+# ------------------------------------------------------------- SIMD lanes
+#: environments per vector chunk (four float64 lanes: one AVX2 register)
+LANES = 4
+#: the vector chunks roughly double the source and triple the compiler's time (TORCS:
+#: 41 KB, 0.6 s of cc instead of 15 KB, 0.2 s); larger sources keep the scalar body only
+VECTOR_MAX_SOURCE_BYTES = 64_000
+#: the most libm calls per env in the chunks (each costs ~12 ns on every lane, where the
+#: scalar body calls only those on the path it takes; measured: docs/monitor.md)
+VECTOR_MAX_LIBM = 1
+
+_VPRELUDE = """\
+/* LANES environments at once (GCC vector extensions; without AVX2 the compiler
+   splits them into SSE2 pairs). Every lane computes exactly the scalar operation:
+   IEEE + - * / and comparisons lane by lane, selects by bit masks (-1 / 0). */
+typedef double mv_d __attribute__((vector_size(32)));
+typedef int64_t mv_l __attribute__((vector_size(32)));
+#define MV_D(c) ((mv_d){(c), (c), (c), (c)})
+#define MV_I(c) ((mv_l){(c), (c), (c), (c)})
+static inline mv_d mv_vsel(mv_l m, mv_d a, mv_d b) { return (mv_d)(((mv_l)a & m) | ((mv_l)b & ~m)); }
+static inline mv_l mv_lsel(mv_l m, mv_l a, mv_l b) { return (a & m) | (b & ~m); }
+static inline mv_d mv_vabs(mv_d x) { return (mv_d)((mv_l)x & MV_I(INT64_MAX)); }
+/* the folds of mv_min / mv_max: x < m ? x : m (m where unordered or both zeros) */
+static inline mv_d mv_vmin(mv_d m, mv_d x) { return mv_vsel(x < m, x, m); }
+static inline mv_d mv_vmax(mv_d m, mv_d x) { return mv_vsel(x > m, x, m); }
+static inline mv_d mv_vld(const double *p) { mv_d x; memcpy(&x, p, sizeof x); return x; }
+static inline void mv_vst(double *p, mv_d x) { memcpy(p, &x, sizeof x); }
+"""
+
+
+def _vlibm(fn: str) -> str:
+    """libm per lane: the same calls as the scalar kernel (no vector libm)."""
+    return (f"static inline mv_d mv_v{fn}(mv_d x) {{ return (mv_d){{{fn}(x[0]), {fn}(x[1]), "
+            f"{fn}(x[2]), {fn}(x[3])}}; }}\n")
+
+
+def _vpow_helper(k: int) -> str:
+    body = "".join("    a = a * x;\n" for _ in range(k - 1))
+    return f"static inline mv_d mv_vpw{k}(mv_d x) {{\n    mv_d a = x;\n{body}    return a;\n}}\n"
+
+
+#: the nodes :class:`VCode` writes (anything else: the scalar kernel only)
+_VECTOR_NODES = (Num, BoolLit, Unary, Binary, Pow, Ite, Call, Signal, Var, Clock, At, AutoReward, TotalReward)
+_VECTOR_LIBM = ("cos", "sin", "tanh", "exp")
+
+
+def vector_ok(model: Model) -> bool:
+    """Whether every expression of the step may be evaluated on every lane: nothing
+    can fail (no division by anything but a non-zero literal, no ``sqrt``), so that
+    evaluating a guard, an update or a reward that the scalar step would not reach
+    changes nothing; libm's ``cos sin tanh exp`` are called per lane (they cannot fail).
+    """
+    for e in monitor_expressions(model.program)[len(model.program.assumptions):]:
+        for n in iter_nodes(e):
+            if not isinstance(n, _VECTOR_NODES):
+                return False
+            if isinstance(n, Call) and n.fn not in ("abs", "min", "max", *_VECTOR_LIBM):
+                return False
+            if isinstance(n, Binary) and n.op == "/" and not _nonzero_num(n.right):
+                return False
+            if isinstance(n, Pow) and n.exponent < 0:
+                return False
+    return True
+
+
+class VCode(LeafNames):
+    """C vector-extension text for :data:`LANES` environments (:func:`vector_ok` models).
+
+    Reals are ``mv_d``, booleans ``mv_l`` masks (-1 true, 0 false); ``&&``/``||`` are
+    ``&``/``|`` and ``?:`` a select: both sides are evaluated on every lane, which
+    :func:`vector_ok` makes harmless.
+    """
+
+    SIGNAL, PREV, VAR, CLOCK = "xs{}", "xp{}", "xv{}", "xc{}"
+    LOCATION, REWARD, TOTAL = "xL{}", "xr{}", "xR_"
+
+    def __init__(self, model: Model):
+        super().__init__(model)
+        self.powers: set[int] = set()
+        self.libm: set[str] = set()
+        #: libm calls of the statement being written: one temporary per distinct call
+        #: (the compiler cannot merge calls to cos: libm may set errno), its definition
+        #: emitted before the statement (every lane evaluates everything anyway)
+        self.calls: dict[str, str] = {}
+        self.pre: list[str] = []
+        self.ntemp = 0
+
+    def statement(self, e: Expr) -> tuple[list[str], str]:
+        """``e``'s text and the temporaries it needs, for one statement (no assignment
+        between the temporaries and the statement, so equal calls are equal values)."""
+        self.calls, self.pre = {}, []
+        text = self.walk(e)
+        return self.pre, text
+
+    def walk_Num(self, n: Num) -> str:
+        return f"MV_D{_lit(n.value)}"
+
+    def walk_BoolLit(self, n: BoolLit) -> str:
+        return "MV_I(-1)" if n.value else "MV_I(0)"
+
+    def walk_At(self, n: At) -> str:
+        where = self.LOCATION.format(self.lay.automaton_index[n.automaton])
+        return f"({where} == MV_I({self.lay.location_index[(n.automaton, n.location)]}))"
+
+    def walk_Unary(self, n: Unary) -> str:
+        return f"(~{self.walk(n.arg)})" if n.op == "!" else f"(-{self.walk(n.arg)})"
+
+    def walk_Binary(self, n: Binary) -> str:
+        a, b = self.walk(n.left), self.walk(n.right)
+        op = {"&&": "&", "||": "|"}.get(n.op, n.op)
+        return f"({a} {op} {b})"
+
+    def walk_Pow(self, n: Pow) -> str:
+        if n.exponent == 0:
+            return "MV_D(1.0)"  # the base cannot fail (vector_ok): nothing to evaluate
+        self.powers.add(n.exponent)
+        return f"mv_vpw{n.exponent}({self.walk(n.base)})"
+
+    def walk_Ite(self, n: Ite) -> str:
+        c, a, b = self.walk(n.cond), self.walk(n.then), self.walk(n.other)
+        return f"mv_{'l' if n.ty == BOOL else 'v'}sel({c}, {a}, {b})"
+
+    def walk_Call(self, n: Call) -> str:
+        args = [self.walk(a) for a in n.args]
+        if n.fn == "abs":
+            return f"mv_vabs({args[0]})"
+        if n.fn in ("min", "max"):
+            return f"mv_v{n.fn}({args[0]}, {args[1]})"
+        self.libm.add(n.fn)
+        call = f"mv_v{n.fn}({args[0]})"
+        if call not in self.calls:
+            self.calls[call] = f"t{self.ntemp}"
+            self.ntemp += 1
+            self.pre.append(f"const mv_d {self.calls[call]} = {call};")
+        return self.calls[call]
+
+
+class VStep(StepWalker):
+    """The body of a :data:`LANES`-environment chunk: the step program with selects.
+
+    Per automaton, the lanes still looking for an edge (``pend``: in the case's
+    location, no earlier edge enabled) take an edge where its guard holds; its
+    updates are selected into those lanes in order, so each lane sees what the scalar
+    step computes (one edge fires per lane; the others leave it as it was). The new
+    location is written after all cases, as the scalar step's guards read the old one.
+    """
+
+    def __init__(self, g: VCode):
+        self.g = g
+        self.lines: list[str] = []
+
+    def advance_clocks(self, ins: AdvanceClocks) -> None:
+        for c in ins.clocks:
+            i = self.g.lay.clock_index[c]
+            self.lines.append(f"        xc{i} = xc{i} + MV_D{_lit(ins.dt)};")
+
+    def switch(self, sw: Switch) -> None:
+        g, a = self.g, sw.index
+        body = [f"        {{ mv_l nl = xL{a};"]
+        for case in sw.cases:
+            if not case.edges:
+                continue
+            body.append(f"          {{ mv_l pend = (xL{a} == MV_I({case.location}));")
+            for e in case.edges:
+                pre, guard = g.statement(e.guard)
+                body += [f"            {x}" for x in pre]
+                body.append(f"            {{ const mv_l f = pend & {guard};")
+                body.append("              pend = pend & ~f;")
+                for u in e.updates:
+                    t = self._target(u)
+                    sel = "mv_lsel" if u.ty == BOOL else "mv_vsel"
+                    pre, value = g.statement(u.expr)
+                    body += [f"              {x}" for x in pre]
+                    body.append(f"              {t} = {sel}(f, {value}, {t});")
+                body.append(f"              nl = mv_lsel(f, MV_I({e.target}), nl); }}")
+            body.append("            (void)pend; }")
+        body.append(f"          xL{a} = nl; }}")
+        self.lines += body
+
+    def _target(self, u: Update) -> str:
+        lay = self.g.lay
+        return f"xv{lay.variable_index[u.target]}" if u.kind == "variable" else f"xc{lay.clock_index[u.target]}"
+
+    def rewards(self, ins: Rewards) -> None:
+        g = self.g
+        for r in ins.items:
+            g.calls, g.pre = {}, []
+            values = [g.walk(x) for x in r.by_location]  # one statement: calls shared
+            self.lines += [f"        {x}" for x in g.pre]
+            t = values[-1]
+            for li in reversed(range(len(values) - 1)):
+                if values[li] != t:
+                    t = f"mv_vsel((xL{r.index} == MV_I({li})), {values[li]}, {t})"
+            self.lines.append(f"        xr{r.index} = {t};")
+
+    def combined(self, ins: Combined) -> None:
+        pre, text = self.g.statement(ins.expr)
+        self.lines += [f"        {x}" for x in pre]
+        self.lines.append(f"        xR_ = {text};")
+
+
+def _vector_chunk(model: Model, lt: str, kinds: list[str], row: dict[int, int],
+                  ncol: int) -> tuple[list[str], str]:
+    """The loop over the :data:`LANES`-env chunks of a sub-block (``i`` from ``sb0``;
+    the scalar loop after it steps the rest) and the helpers it needs."""
+    g = VCode(model)
+    step = VStep(g)
+    step.walk_program(model.program)
+    cols, prev = signal_columns(model)
+    na, nc, ns = len(model.automata), len(model.clocks), len(model.signal_elements)
+    W = LANES
+    lanes = range(W)
+    lines = [f"    for (; i + {W} <= sb1; i += {W}) {{"]
+    lines += [f"        const mv_d xs{j} = {{{', '.join(f'S[(i + {q}) * {ns} + {j}]' for q in lanes)}}};"
+              for j in cols]
+    if prev:
+        lines.append(f"        const mv_l fm = (mv_l){{{', '.join(f'fresh[i + {q}]' for q in lanes)}}} != MV_I(0);")
+        lines += [f"        const mv_d xp{j} = mv_vsel(fm, xs{j}, mv_vld(P + {j} * n + i));" for j in prev]
+    lines += [f"        mv_l xL{a} = {{{', '.join(f'L[(i + {q}) * {na} + {a}]' for q in lanes)}}};"
+              for a in range(na)]
+    for v, kind in enumerate(kinds):
+        if kind == "int":
+            lines.append(f"        mv_l xv{v} = (mv_l){{{', '.join(f'B[{row[v]} * n + i + {q}]' for q in lanes)}}}"
+                         " != MV_I(0);")
+        else:
+            lines.append(f"        mv_d xv{v} = mv_vld(V + {row[v]} * n + i);")
+    lines += [f"        mv_d xc{c} = mv_vld(C + {c} * n + i);" for c in range(nc)]
+    lines += [f"        mv_d xr{a} = MV_D(0.0);" for a in range(na)]
+    lines.append("        mv_d xR_;")
+    lines += step.lines
+    # write back, lane by lane where the arrays are per-env rows
+    for q in lanes:
+        lines += [f"        L[(i + {q}) * {na} + {a}] = ({lt})xL{a}[{q}];" for a in range(na)]
+    for v, kind in enumerate(kinds):
+        if kind == "int":
+            lines += [f"        B[{row[v]} * n + i + {q}] = (uint8_t)(xv{v}[{q}] != 0);" for q in lanes]
+        else:
+            lines.append(f"        mv_vst(V + {row[v]} * n + i, xv{v});")
+    lines += [f"        mv_vst(C + {c} * n + i, xc{c});" for c in range(nc)]
+    for q in lanes:
+        lines += [f"        R[(i + {q}) * {na + 1} + {a}] = xr{a}[{q}];" for a in range(na)]
+        lines.append(f"        R[(i + {q}) * {na + 1} + {na}] = xR_[{q}];")
+    lines.append("        mv_vst(out + i, xR_);")
+    lines += [f"        mv_vst(P + {j} * n + i, xs{j});" for j in prev]
+    lines += [f"        memset(fresh + i, 0, {W});",
+              *[f"        k[i + {q}] += 1;" for q in lanes],
+              f"        for (int q = 0; q < {W}; q++) if (!isfinite(xR_[q]) && bad < 0) bad = i + q;"]
+    lines += _prefetch_rows(na, ncol, lanes=W)
+    lines.append("        if (stats) {")
+    for q in lanes:
+        lines += [f"            sums[(i + {q}) * {na + 1} + {a}] += xr{a}[{q}];" for a in range(na)]
+        lines.append(f"            sums[(i + {q}) * {na + 1} + {na}] += xR_[{q}];")
+    lines += ["        }", "    }"]
+    helpers = (_VPRELUDE + "".join(_vpow_helper(k) for k in sorted(g.powers))
+               + "".join(_vlibm(f) for f in sorted(g.libm)))
+    return lines, helpers
+
+
 def _step_body(model: Model, g: CCode) -> list[str]:
     step = CStep(g)
     step.walk_program(model.program)
@@ -397,7 +670,7 @@ PREFETCH_AHEAD = 16
 OLD_BYTES = 16384
 
 
-def _prefetch_rows(na: int, ncol: int) -> list[str]:
+def _prefetch_rows(na: int, ncol: int, lanes: int = 1) -> list[str]:
     """Prefetch the rows of ``changes``, ``entered`` and ``counts`` of the env
     :data:`PREFETCH_AHEAD` envs on (every line of each row), where N is large.
 
@@ -415,6 +688,10 @@ def _prefetch_rows(na: int, ncol: int) -> list[str]:
         if len(offs) > 8:  # a wide row: its first lines only
             offs = offs[:8]
         lines += [f"MV_PF(&{arr}[ip * {w} + {o}]);" for o in offs]
+    if lanes > 1:  # a vector chunk: the rows of each of its envs, PREFETCH_AHEAD on
+        return [f"        if (pf) for (long iq = i; iq < i + {lanes}; iq++) {{",
+                f"            const long ip = iq + {PREFETCH_AHEAD} < n ? iq + {PREFETCH_AHEAD} : iq;",
+                *["            " + x for x in lines], "        }"]
     return [f"        if (pf) {{  /* ip: the env {PREFETCH_AHEAD} on, or this one near the end */",
             f"            const long ip = i + {PREFETCH_AHEAD} < n ? i + {PREFETCH_AHEAD} : i;",
             *["            " + x for x in lines], "        }"]
@@ -472,7 +749,7 @@ def location_ctype(model: Model) -> tuple[str, str]:
 CTX = ("P", "fresh", "L", "V", "B", "C", "R", "k", "changes", "sums", "counts", "entered")
 
 
-def c_source(model: Model) -> str:
+def c_source(model: Model, vector: bool | None = None) -> str:
     """The C source of ``mv_run`` (check, then step, every environment) for ``model``.
 
     ``long mv_run(long i0, long n, const double *S, void **ctx, long flags, long *err,
@@ -489,7 +766,24 @@ def c_source(model: Model) -> str:
     not stepped); or an error code (:data:`ERR_DIV`, :data:`ERR_SQRT`: the envs before
     ``err[0]`` have stepped; :data:`ERR_NONFINITE`: all have, ``err[0]`` the first
     with a non-finite combined reward).
+
+    ``vector``: step chunks of :data:`LANES` envs with SIMD selects (:class:`VStep`),
+    the rest of each sub-block with the scalar body; None: where :func:`vector_ok`
+    the source stays below :data:`VECTOR_MAX_SOURCE_BYTES` and the chunks call libm at
+    most :data:`VECTOR_MAX_LIBM` times per env (else the scalar body only).
     """
+    if vector is None:
+        if not vector_ok(model):
+            return _c_source(model, False)
+        src = _c_source(model, True)
+        calls = len(re.findall(r"const mv_d t\d+ = ", src))  # the libm temporaries of VCode
+        return src if len(src) <= VECTOR_MAX_SOURCE_BYTES and calls <= VECTOR_MAX_LIBM else _c_source(model, False)
+    if vector and not vector_ok(model):
+        raise ValueError("the model's step can fail or uses nodes the vector chunks do not write")
+    return _c_source(model, vector)
+
+
+def _c_source(model: Model, vector: bool) -> str:
     g = CCode(model)
     _, prev = signal_columns(model)
     na, nc, ns = len(model.automata), len(model.clocks), len(model.signal_elements)
@@ -550,10 +844,17 @@ def c_source(model: Model) -> str:
           "        const long b = mv_check(b0, b1, n, S, P, fresh);",
           "        if (b >= 0) return -1 - b;",
           "    }",
-          f"    for (long c0 = b0; c0 < b1; c0 += {sub}) {{",
-          f"    const long c1 = c0 + {sub} < b1 ? c0 + {sub} : b1;",
-          f"    if (stats) memcpy(old, L + c0 * {na}, (size_t)(c1 - c0) * {na} * sizeof({lt}));",
-          "    for (long i = c0; i < c1; i++) {"]
+          # sb0/sb1, not c0/c1: the clocks are c0, c1, ... (a clock would shadow the
+          # sub-block's start in the error path's count)
+          f"    for (long sb0 = b0; sb0 < b1; sb0 += {sub}) {{",
+          f"    const long sb1 = sb0 + {sub} < b1 ? sb0 + {sub} : b1;",
+          f"    if (stats) memcpy(old, L + sb0 * {na}, (size_t)(sb1 - sb0) * {na} * sizeof({lt}));",
+          "    long i = sb0;"]
+    vhelpers = ""
+    if vector:
+        chunk, vhelpers = _vector_chunk(model, lt, kinds, row, ncol)
+        st += chunk
+    st += ["    for (; i < sb1; i++) {"]
     st += env_head
     st += [f"        int32_t L{ai} = L[i * {na} + {ai}];" for ai in range(na)]
     for i, kind in enumerate(kinds):
@@ -563,7 +864,7 @@ def c_source(model: Model) -> str:
     st.append("        double R_;")
     st += body
     st += ["        if (e) {  /* state of env i not written */",
-           f"            if (stats) {{ {count('c0', 'i')} }}",
+           f"            if (stats) {{ {count('sb0', 'i')} }}",
            "            err[0] = i; return e;", "        }"]
     st += [f"        L[i * {na} + {ai}] = L{ai};" for ai in range(na)]
     for i, kind in enumerate(kinds):
@@ -585,13 +886,13 @@ def c_source(model: Model) -> str:
     # location changes are counted after each sub-block, from its locations before
     # and after the step (mv_changes), not recorded per env in the step
     st += ["        }", "        (void)fr;", "    }",
-           f"    if (stats) {{ {count('c0', 'c1')} }}",
+           f"    if (stats) {{ {count('sb0', 'sb1')} }}",
            "    }", "    }",
            "    (void)P; (void)B; (void)V; (void)C; (void)changes; (void)counts; (void)entered; (void)sums;",
            f"    if (bad >= 0) {{ err[0] = bad; return {ERR_NONFINITE}; }}", "    return 0;", "}"]
     stints = _change_counter(na, ncol, offsets, lt)
     helpers = "".join(_pow_helper(k) for k in sorted(g.powers))
-    return (_PRELUDE + helpers + "\n".join(tables) + "\n\n" + "\n".join(chk) + "\n\n"
+    return (_PRELUDE + vhelpers + helpers + "\n".join(tables) + "\n\n" + "\n".join(chk) + "\n\n"
             + "\n".join(stints) + "\n\n" + "\n".join(st) + "\n")
 
 

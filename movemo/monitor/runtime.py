@@ -868,8 +868,9 @@ class _CBackend(_VectorBackend):
 
 
 # --------------------------------------------------------------------- kernel check
-#: environments and steps of the known-steps check of a loaded C kernel
-PROBE_ENVS, PROBE_STEPS = 3, 8
+#: environments and steps of the known-steps check of a loaded C kernel (5 envs: one
+#: chunk of the kernel's SIMD lanes, ``ccode.LANES`` = 4, and one env of its scalar body)
+PROBE_ENVS, PROBE_STEPS = 5, 8
 
 
 def check_known_steps(model: Model, kernel: CKernel) -> None:
@@ -891,7 +892,7 @@ def check_known_steps(model: Model, kernel: CKernel) -> None:
         except (ZeroDivisionError, ValueError, FloatingPointError) as e:
             try:
                 ker.step(rows)
-            except type(e):
+            except (type(e), SignalViolation):  # (an undefined ``assume``: the kernel calls it violated)
                 return
             raise CCompileError(f"{kernel.path}: known step raised {type(e).__name__} on the "
                                 "scalar path but not in the kernel") from None

@@ -1,18 +1,8 @@
-"""UPPAAL's C-like language: a lark grammar for expressions, declarations, statements and functions.
+"""UPPAAL's C-like language as a lark grammar: the subset movemo translates (the rest refused where
+it stands), trees with positions in the XML file, never evaluated (:mod:`movemo.uppaal.translate`).
 
-This parses the subset movemo can translate (and recognises enough of the rest to say
-precisely what is not supported, with its position). Nothing is ever evaluated: the
-trees are translated into movemo expressions by :mod:`movemo.uppaal.translate`.
-
-Positions: every node carries a :class:`~movemo.errors.SourcePos` in the XML file
-(the label's text start shifted by the token's offset inside the label). The limits
-of :mod:`movemo.limits` are checked before the work: the label's length and bracket
-nesting before parsing, every numeric literal as the text is tokenised, and the tree's
-depth right after (the LALR parser and the transformer are not recursive).
-
->>> e = parse_c_expression("x > 20 && !done", SourcePos("m.xml", 3, 10))
->>> e.op, e.pos.line
-('&&', 3)
+The limits of :mod:`movemo.limits` are checked before the work: length and bracket nesting before
+parsing, literals as they are tokenised, the tree's depth right after (nothing here recurses).
 """
 
 from __future__ import annotations
@@ -145,12 +135,8 @@ class VarDecl:
     ref: bool = False
 
 
-@dataclass(frozen=True)
-class If:
-    cond: Any
-    then: Any
-    other: Any
-    pos: SourcePos
+class If(Cond):
+    """``if (cond) then [else other]`` (``other`` None without ``else``)."""
 
 
 @dataclass(frozen=True)

@@ -1,12 +1,7 @@
 """Write a movemo model as an UPPAAL network of timed automata (XML) plus its queries.
 
-A walker of the model's step program (:mod:`movemo.step`): an ``Environment`` template
-samples every signal on a grid, keeps the previous values, advances the clocks, checks the
-assumptions and emits one broadcast per *stage*; each automaton becomes a template whose
-edges receive its stage's channel, movemo's priority written as guards that exclude the
-earlier ones. docs/uppaal.md ("Exporting: the discretisation") says how each choice keeps
-the meaning of SPEC section 3; expressions are written after inlining, with double
-literals and real division made explicit.
+A walker of the model's step program (:mod:`movemo.step`); docs/uppaal.md ("Exporting: the
+discretisation") says how each choice keeps the meaning of SPEC section 3.
 """
 
 from __future__ import annotations
@@ -94,12 +89,8 @@ def _real_integer(n: int) -> str:
 
 
 def number_text(v: Fraction, real: bool) -> str:
-    """A literal for ``v`` in UPPAAL's and movemo's syntax: ints as ints, reals always
-    with a decimal point.
-
-    An exact constant whose decimal is longer than one literal may be (a folded
-    ``0.09999999999999999999 ** 3``) is written as a quotient of sums of short
-    literals, which movemo's checker folds back to exactly ``v`` (FZ-5)."""
+    """A literal for ``v`` in UPPAAL's and movemo's syntax (reals with a decimal point); a
+    decimal longer than one literal is a quotient of sums of short ones, folded back to ``v``."""
     if v.denominator == 1 and not real:
         return str(v.numerator)
     dec = exact_decimal(v)
@@ -108,7 +99,6 @@ def number_text(v: Fraction, real: bool) -> str:
     den = str(v.denominator) if len(str(v.denominator)) <= MAX_LITERAL_CHARS else _real_integer(v.denominator)
     text = _real_integer(abs(v.numerator)) + ("" if v.denominator == 1 else f" / {den}")
     return f"(-{text})" if v < 0 else f"({text})"
-
 
 
 class _Printer(ex.ExprWalker):
@@ -129,15 +119,14 @@ class _Printer(ex.ExprWalker):
         base = self.names.prev[n.name] if n.prev else self.names.of(n.name)
         return base if n.index is None else f"{base}[{n.index}]"
 
-    def walk_Var(self, n: ex.Var):
+    def walk_Var(self, n: ex.Var | ex.Clock):
         return self.names.of(n.name)
 
-    def walk_Clock(self, n: ex.Clock):
-        return self.names.of(n.name)
+    walk_Clock = walk_Var
 
     def walk_At(self, n: ex.At):
         if self.query:
-            return f"{self.names.process(n.automaton)}.{n.location}"
+            return f"{self.names.procs[n.automaton]}.{n.location}"
         idx = self.names.model.automaton(n.automaton).location_index(n.location)
         return f"({self.names.loc_var[n.automaton]} == {idx})"
 
@@ -232,18 +221,13 @@ class _Names:
     def of(self, name: str) -> str:
         return self.mapping[name]
 
-    def process(self, automaton: str) -> str:
-        return self.procs[automaton]
-
 
 def _writers(program: StepProgram) -> dict[str, set[str]]:
     """Variable or clock -> the automata whose updates assign it (a clock may have several)."""
     out: dict[str, set[str]] = {}
     for sw in program.automata:
-        for case in sw.cases:
-            for e in case.edges:
-                for u in e.updates:
-                    out.setdefault(u.target, set()).add(sw.automaton)
+        for u in (u for case in sw.cases for e in case.edges for u in e.updates):
+            out.setdefault(u.target, set()).add(sw.automaton)
     return out
 
 
@@ -270,14 +254,7 @@ def _stages(program: StepProgram, writers) -> list[list[Switch]]:
 
 
 def _deferred_rewards(program: StepProgram, writers) -> set[str]:
-    """Automata whose reward the environment computes after the last stage (SPEC 3.4).
-
-    A reward set as the last update of its automaton's edge sees the state after that
-    automaton and the earlier ones moved. SPEC 3.4 evaluates rewards after *every*
-    automaton's updates: a reward that reads what a later automaton changes in the
-    step (a variable or clock it assigns, its location, its reward), or the reward of
-    an automaton so deferred, is computed by the environment once every stage has
-    fired, in the model's reward order, before the combined reward."""
+    """Automata whose reward the environment computes after the last stage (docs/uppaal.md, "Rewards")."""
     order = [sw.automaton for sw in program.automata]
     by_auto = {r.automaton: r.by_location for r in program.rewards.items}
     deferred: set[str] = set()
@@ -307,25 +284,15 @@ def _query_exprs(props) -> list[Expr]:
 
 def _integral(model: Model, steps: dict[str, Fraction], props=()) -> bool:
     """Whether every value of the network is an integer (UPPAAL's symbolic engine has no doubles)."""
-    for s in model.signals:
-        st = steps[s.name]
-        if st.denominator != 1 or s.lo % st or s.hi % st:
-            return False
-    if model.clocks and model.dt.denominator != 1:
-        return False
-    if any(v.type not in (INT, BOOL) for v in model.variables):
-        return False
-    if any(w.denominator != 1 for _, w in model.weights):
-        return False
-    for e in model.program.expressions() + _query_exprs(props):
-        for n in ex.iter_nodes(e):
-            if isinstance(n, ex.Num) and n.value.denominator != 1:
-                return False
-            if isinstance(n, ex.Binary) and n.op == "/":
-                return False
-            if isinstance(n, ex.Call) and n.fn not in ("abs", "min", "max"):
-                return False
-    return True
+    def fractional(n: Expr) -> bool:
+        return ((isinstance(n, ex.Num) and n.value.denominator != 1) or (isinstance(n, ex.Binary) and n.op == "/")
+                or (isinstance(n, ex.Call) and n.fn not in ("abs", "min", "max")))
+
+    nodes = (n for e in model.program.expressions() + _query_exprs(props) for n in ex.iter_nodes(e))
+    return (all(steps[s.name].denominator == 1 and not s.lo % steps[s.name] and not s.hi % steps[s.name]
+                for s in model.signals)
+            and not (model.clocks and model.dt.denominator != 1) and all(v.type in (INT, BOOL) for v in model.variables)
+            and all(w.denominator == 1 for _, w in model.weights) and not any(fractional(n) for n in nodes))
 
 
 def _steps(model: Model, steps) -> dict[str, Fraction]:
@@ -412,14 +379,7 @@ def _and_not(guard: str, earlier: list[str]) -> str:
     return " && ".join(parts) if parts else "true"
 
 
-#: UPPAAL judges ``A<>``, ``E[]`` and ``-->`` over *maximal* paths: infinite ones, ones that
-#: end in a deadlock, and ones that end waiting for ever in a location without an
-#: invariant. The exported environment waits in ``Start`` and ``Idle`` (no invariant,
-#: no clock: nothing forces the next step) and dead-ends in ``Sampled`` on an input that
-#: breaks ``assume``, so such a path always exists: every ``A<>`` would come out violated
-#: and every ``E[]`` satisfied in UPPAAL, whatever movemo's answer over infinite step
-#: sequences is. No query text can rule those paths out; they are refused. ``sup``/``inf``
-#: are over reachable states and keep their meaning (``sup{Env.Idle}: e``).
+#: ``A<>``, ``E[]`` and ``-->`` are refused (docs/uppaal.md, "Queries"): UPPAAL's maximal paths differ.
 _UNEXPORTED_QUERY = ("cannot export the query `{text}`: UPPAAL judges {kind} over maximal paths, and in the "
                      "exported network the environment may wait for ever in Start or Idle (or stop at an input "
                      "that breaks `assume`), so UPPAAL's answer would not be movemo's (over infinite step "
@@ -434,12 +394,8 @@ def _check_query_kinds(props) -> None:
 
 
 def _combined_reward_text(printed: str, model: Model, names: _Names) -> str:
-    """The environment's ``reward = ...`` right side, never a bare copy of a signal.
-
-    The import reads ``name = x`` in the environment, with ``x`` a signal, as the copy
-    that keeps the previous value (``prev_x = x``); a combined reward that *is* a signal
-    (``reward: "x"``) is written ``1 * x`` (exact in int and double) so that it reads back
-    as the combined reward."""
+    """The environment's ``reward = ...`` right side: a bare signal is ``1 * x`` (``reward = x``
+    would read back as a ``prev`` copy)."""
     if printed.split("[", 1)[0] in {names.of(sig.name) for sig in model.signals}:
         return f"1 * {printed}"
     return printed
@@ -482,12 +438,8 @@ class _Exporter(StepWalker):
 
     def _declare_names(self) -> None:
         nm, m = self.names, self.m
-        for name, _ in m.constants:
+        for name in [n for n, _ in m.constants] + [s.name for s in m.signals] + [v.name for v in m.variables]:
             nm.declare(name)
-        for s in m.signals:
-            nm.declare(s.name)
-        for v in m.variables:
-            nm.declare(v.name)
         for c in m.clocks:
             nm.declare(c)
         for a in m.automata:
@@ -567,7 +519,7 @@ class _Exporter(StepWalker):
             if not earlier or earlier[-1] != "true":  # the stay loop keeps the reward up to date
                 trans.append(self._edge(sw, ids, case.location, case.location, _and_not("true", earlier), [], channel))
         locs = [(ids[l], l, "") for l in sw.locations]
-        self.templates.append(_template(nm.process(sw.automaton), locs, ids[sw.locations[sw.initial]], trans))
+        self.templates.append(_template(nm.procs[sw.automaton], locs, ids[sw.locations[sw.initial]], trans))
 
     def _edge(self, sw: Switch, ids, src: int, dst: int, guard: str, updates: list[str], channel: str) -> dict:
         nm = self.names
@@ -596,22 +548,18 @@ class _Exporter(StepWalker):
         m, nm = self.m, self.names
         selects, assigns = [], []
         for s in m.signals:
-            els = [el for el in m.signal_elements if el.name == s.name]
-            ilo, ihi = _grid(s.lo, s.hi, self.steps[s.name], s.name, s.pos)
-            for el in els:
+            step = self.steps[s.name]
+            ilo, ihi = _grid(s.lo, s.hi, step, s.name, s.pos)
+            for el in (el for el in m.signal_elements if el.name == s.name):
+                idx = "" if el.index is None else f"[{el.index}]"
+                target = nm.of(s.name) + idx
                 selects.append(f"{self.selects[el.key]} : int[{ilo}, {ihi}]")
-            for el in els:
-                target = nm.of(s.name) + ("" if el.index is None else f"[{el.index}]")
-                pv = None if s.name not in nm.prev else nm.prev[s.name] + ("" if el.index is None else f"[{el.index}]")
-                value = f"{self.selects[el.key]} * {number_text(self.steps[s.name], not self.integral)}"
-                if s.lo % self.steps[s.name] or s.hi % self.steps[s.name]:
-                    # the multiples of step inside the range, and both ends of it
+                value = f"{self.selects[el.key]} * {number_text(step, not self.integral)}"
+                if s.lo % step or s.hi % step:  # the multiples of step inside the range, and both ends of it
                     value = f"fmax({number_text(s.lo, True)}, fmin({number_text(s.hi, True)}, {value}))"
-                if pv and not first:
-                    assigns.append(f"{pv} = {target}")
-                assigns.append(f"{target} = {value}")
-                if pv and first:
-                    assigns.append(f"{pv} = {target}")  # at the first step prev(x) == x
+                copy = [f"{nm.prev[s.name]}{idx} = {target}"] if s.name in nm.prev else []
+                sample = [f"{target} = {value}"]
+                assigns += sample + copy if first else copy + sample  # at the first step prev(x) == x
         return ",\n".join(selects), ",\n".join(assigns + self.clock_updates)
 
     def environment(self) -> str:
@@ -649,7 +597,7 @@ class _Exporter(StepWalker):
                 cond = env_idle if isinstance(p.body, ex.BoolLit) and p.body.value else f"{env_idle} && {body}"
                 out.append((f"{p.kind}{{{cond}}}: {self.q.walk(p.target)}", p.description or p.text))
         for inv in self.program.invariants:
-            where = f"{self.names.process(inv.automaton)}.{inv.location}"
+            where = f"{self.names.procs[inv.automaton]}.{inv.location}"
             out.append((f"A[] ({env_idle} && {where}) imply {self.q.walk(inv.expr)}",
                         f"invariant of {inv.automaton}.{inv.location}"))
         return out
@@ -658,7 +606,7 @@ class _Exporter(StepWalker):
         parts = ['<?xml version="1.0" encoding="utf-8"?>', DOCTYPE, "<nta>",
                  f"<declaration>{escape(self.declarations())}</declaration>", self.environment()]
         parts += self.templates  # in model order, which is stage order
-        procs = [self.names.env] + [self.names.process(a.name) for a in self.m.automata]
+        procs = [self.names.env] + [self.names.procs[a.name] for a in self.m.automata]
         parts += [f"<system>{escape('system ' + ', '.join(procs) + ';')}</system>", "<queries>"]
         parts += [f"<query><formula>{escape(formula)}</formula><comment>{escape(comment)}</comment></query>"
                   for formula, comment in self.queries()]
@@ -681,10 +629,7 @@ def export_model(model: Model, properties: Iterable = (), steps: float | Fractio
     """
     ex = _Exporter(model, properties, steps)
     xml = ex.xml()
-    q = []
-    for formula, comment in ex.queries():
-        q.append(f"/* {comment.replace('*/', '* /')} */")
-        q.append(formula)
+    q = [line for formula, comment in ex.queries() for line in (f"/* {comment.replace('*/', '* /')} */", formula)]
     notes = list(ex.names.notes)
     if ex.integral:
         notes.append("every value is an integer: the network uses int only, so UPPAAL's symbolic verifier "

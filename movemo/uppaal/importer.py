@@ -114,7 +114,6 @@ class _Importer:
         self.clocks: list[tuple[str, SourcePos]] = []
         self.assumptions: list[tuple[Val, SourcePos]] = []
         self.combined: tuple[Any, SourcePos, str] | None = None
-        self.combined_names: set[str] = set()
         self.channels: list[str] = []
         self.dt: Fraction | None = None
         self.env_rewards: dict[str, tuple] = {}  # automaton -> (value, pos): rewards set after the last stage
@@ -125,8 +124,7 @@ class _Importer:
         name = want
         if name in RESERVED or name.startswith("__") or name in self.taken:
             base = f"{owner}_{want}" if owner and name not in RESERVED else f"{want}_v"
-            name = base
-            k = 2
+            name, k = base, 2
             while name in self.taken:
                 name, k = f"{base}{k}", k + 1
             self.notes.append(f"{(owner + '.') if owner else ''}{want} is called {name} in movemo "
@@ -176,13 +174,11 @@ class _Importer:
         self._choose_environment()
         self._classify_environment(raw_globals)
         self._declare(raw_globals + list(system.decls), None)
-        for p in self.procs.values():
-            if p is not self.env:
-                self._declare_locals(p)
+        others = [p for p in self.procs.values() if p is not self.env]
+        for p in others:
+            self._declare_locals(p)
         self._analyse_environment()
-        for p in self.procs.values():
-            if p is not self.env:
-                self.autos.append(self._automaton(p))
+        self.autos = [self._automaton(p) for p in others]
         self._order_automata()
         self._rewards()
         return self
@@ -466,15 +462,14 @@ class _Importer:
                                       f"{'it must be left first' if flag == 'committed' else 'urgency'}) has no movemo "
                                       "counterpart in a reward automaton, whose edges fire once per step", marked.pos)
             inv = l.label("invariant")
-            inv_text = None
+            inv_val = None
             if inv is not None and inv.text.strip():
-                v = self.tr.expr(clike.parse_c_expression(inv.text, inv.origin), p.name)
-                self.tr.want_bool(v, inv.text_pos, "an invariant")
-                inv_text = v
+                inv_val = self.tr.want_bool(self.tr.expr(clike.parse_c_expression(inv.text, inv.origin), p.name),
+                                            inv.text_pos, "an invariant")
                 self.notes.append(f"the invariant of {p.name}.{name} constrains time in UPPAAL; movemo checks it as "
                                   "a property (A[] in every step)")
             names[lid] = name
-            locs.append(_Loc(name, literal(0, "int"), inv_text, l.pos))
+            locs.append(_Loc(name, literal(0, "int"), inv_val, l.pos))
         if len(set(names.values())) != len(names):
             raise UppaalError(f"two locations of {p.name} have the same name", t.pos)
         if t.ref("init") not in names:
@@ -515,8 +510,7 @@ class _Importer:
         guard, gpos = TRUE, t.pos
         if g is not None and g.text.strip():
             v = self.tr.expr(clike.parse_c_expression(g.text, g.origin), p.name)
-            self.tr.want_bool(v, g.text_pos, "a guard")
-            guard, gpos = v, g.text_pos
+            guard, gpos = self.tr.want_bool(v, g.text_pos, "a guard"), g.text_pos
         updates = [u for item in parsed(t.label("assignment"), clike.parse_expr_list, [])
                    for u in self._updates(item, p.name)]
         return _Edge(names[src], names[dst], guard, gpos, updates, t.pos)
@@ -578,8 +572,7 @@ class _Importer:
                     continue
                 pos = SourcePos(self.map.file)
                 v = self.tr.expr(clike.parse_c_expression(str(text), pos), a.name)
-                self.tr.want_num(v, pos, f"the reward of {a.name}")
-                loc.reward = v
+                loc.reward = self.tr.want_num(v, pos, f"the reward of {a.name}")
             if isinstance(spec, dict):
                 missing = set(spec) - {l.name for l in a.locations}
                 if missing:
@@ -589,8 +582,7 @@ class _Importer:
     def _env_reward(self, a: _Auto) -> None:
         """``r_<Auto> = e`` in the environment after the last stage: ``e`` is the reward in every location."""
         value, pos = self.env_rewards[a.name]
-        v = self.tr.expr(value, None)
-        self.tr.want_num(v, pos, f"the reward of {a.name}")
+        v = self.tr.want_num(self.tr.expr(value, None), pos, f"the reward of {a.name}")
         for loc in a.locations:
             loc.reward = v
 
@@ -772,7 +764,7 @@ class _Importer:
         if name in self.env_vars:
             k = self._increment(name, item.value)
             if k is not None:
-                if name in self.combined_names:
+                if self.combined is not None and self.combined[2] == name:
                     raise UppaalError(f"{name} is both a step clock and the combined reward", item.pos)
                 self._declare_step_clock(name)
                 step_clock[name] = k
@@ -823,10 +815,7 @@ class _Importer:
         self.clocks.append((mname, d.pos))
 
     def _reward_owner(self, name: str) -> str | None:
-        """The reward automaton whose reward variable ``r_<Process>`` the environment computes.
-
-        movemo's export sets a reward after the last stage when it reads what a later
-        automaton changes in the step (SPEC 3.4: rewards follow every update)."""
+        """The reward automaton whose ``r_<Process>`` the environment computes (docs/uppaal.md, "Rewards")."""
         return next((p for p, proc in self.procs.items() if proc is not self.env and reward_var(p) == name), None)
 
     def _declare_env_reward(self, name: str, auto: str, item) -> None:
@@ -837,7 +826,6 @@ class _Importer:
         if self.combined is not None and self.combined[2] != name:
             raise UppaalError(f"the environment computes both {self.combined[2]} and {name}: only one combined "
                               "reward is supported", item.pos)
-        self.combined_names = {name}
         self.globals[name] = Sym("combined", "real", "reward")
         self.combined = (item.value, item.pos, name)
 
@@ -866,9 +854,7 @@ class _Importer:
             if any(isinstance(n, Name) and n.id in sel_vars for n in clike.walk_nodes(a)):
                 raise UppaalError("an environment guard reading select values is not supported: check the sampled "
                                   "signals on a following committed edge (it becomes an assumption)", a.pos)
-            v = self.tr.expr(a, None)
-            self.tr.want_bool(v, a.pos, "an environment guard")
-            self.assumptions.append((v, a.pos))
+            self.assumptions.append((self.tr.want_bool(self.tr.expr(a, None), a.pos, "an environment guard"), a.pos))
 
     def _env_reach(self, starts: list[str], follow: Callable[[XNode], bool]) -> list[str]:
         """The environment locations reachable from ``starts`` along the edges ``follow``
@@ -922,8 +908,7 @@ class _Importer:
                 if missing:
                     raise UppaalError(f"the environment never assigns {uname}[{missing[0]}]: give the range of "
                                       f"{uname} in the mapping file", s["pos"])
-                los = {tuple(r) for r in s["ranges"].values()}
-                if len(los) > 1:
+                if len({tuple(r) for r in s["ranges"].values()}) > 1:
                     self.notes.append(f"the elements of {uname} have different ranges; movemo uses their hull")
             s["lo"] = min(r[0] for r in s["ranges"].values())
             s["hi"] = max(r[1] for r in s["ranges"].values())
@@ -942,8 +927,6 @@ class _Importer:
                               "period (invariant t <= T, guard t == T, reset t = 0) or `dt:` in the mapping",
                               self.clocks[0][1])
         self.dt = candidates.pop() if candidates else Fraction(1)
-
-
 
 
 def _const_sym(base: str, name: str, v: Fraction | bool, not_int: str, pos: SourcePos) -> Sym:
@@ -977,6 +960,7 @@ def _assignment_order(writes: dict[str, Val], pos: SourcePos) -> list[str]:
         out.append(k)
         del pending[k]
     return out
+
 
 def strip_index(v):
     return v.base if isinstance(v, clike.Index) else v
@@ -1073,12 +1057,8 @@ def _witness(m, st, guards) -> str:
 
 
 def _widen_int_variables(imp) -> None:
-    """An int variable that is an automaton's reward (``int r_A`` of an int-only export)
-    and receives a value computed from a signal becomes a real variable: movemo's
-    signals are reals over their range (an int UPPAAL signal becomes the real range it
-    samples) and rewards are reals, so ``r_A = 2 * u + 1`` could not be checked
-    otherwise. Other int variables computed from signals stay an error (they would not
-    stay integers: tests/uppaal/test_functions.py)."""
+    """An int reward variable (``int r_A`` of an int-only export) computed from a signal becomes
+    real (signals and rewards are reals in movemo); other such ints stay an error."""
     tainted = {s["name"] for s in imp.signals.values()}
     ints = {name for name, ty, *_ in imp.variables if ty == "int"} & set(imp.reward_variables())
     funcs = {name: names_read(body) for name, _params, body, _pos in imp.functions}
@@ -1100,8 +1080,6 @@ def _widen_int_variables(imp) -> None:
         imp.variables = [(n, "real" if n in widened else ty, init, rng, pos) for n, ty, init, rng, pos in imp.variables]
         imp.notes.append("int reward variables computed from signals become real variables (movemo's signals "
                          "and rewards are reals): " + ", ".join(sorted(widened)))
-
-
 
 
 def imports_uppaal(xml_text: str | bytes, file: str = "<xml>", queries_text: str | None = None,

@@ -21,7 +21,11 @@ than the explored depth extends the exploration to it.
 
 Where the candidate is an optimum of the relaxation (or of an unrolling that
 over-approximates ``exp``, ``sin``, ...) and 2 or 3 fails, the largest value simulated runs
-reach is the next candidate (a relaxation's bound is rarely reached by any step). Before an
+reach is the next candidate (a relaxation's bound is rarely reached by any step), after the
+optimum of the exact unrollings at the depths before Optimize gave up; a run's value that
+no proof pins exactly is bracketed where a bound just beyond it is proved. Bounds on
+rewards alone are first tried by the per-automaton composition
+(:mod:`movemo.verify.compose`), as the runner does for safety queries. Before an
 ``unknown``, a short search for a run on which ``e`` or φ is undefined (a division by zero)
 looks for SPEC 6's model error: each bound's counterexample may climb towards it (``1 / x``
 as ``x`` nears 0) while no safety check on the way meets it.
@@ -126,7 +130,7 @@ class _Explorer:
         """From the optimum's state before step ``depth`` (fixed), ``∀ε > 0 ∃`` signals of
         that step with φ and the objective ``> value - ε`` (a closed formula Z3 decides;
         the quantifiers range over one step only, so it stays small)."""
-        if self.u.approximated or depth not in self.models:
+        if self.u.approximated or self.enc.linear or depth not in self.models:
             return False
         m = self.models[depth]
         st = self.u.steps[depth - 1]
@@ -177,7 +181,17 @@ class _ModelError(Exception):
 
 
 def _decide(model: Model, p: Property, options: VerifyOptions, lemmas: Lemmas, budget: Budget) -> QueryResult:
-    """:func:`check_property`; a model error it reaches ends the bound query (:class:`_ModelError`)."""
+    """:func:`check_property`; a model error it reaches ends the bound query (:class:`_ModelError`).
+    A bound on rewards alone (``A[] reward <= v``) is first tried by the per-automaton
+    composition (:func:`movemo.verify.compose.check_composed`, as the runner does for a
+    safety query): 5000592's ``sup: reward`` over ``s3 / (abs(...) + 0.5)`` timed out in
+    the monolithic BMC, while the sum of the automata's reward ranges proves its bound."""
+    if options.engine == "auto":
+        from movemo.verify.compose import check_composed
+
+        composed = check_composed(model, p, lemmas, budget, float64=options.semantics == "float64")
+        if composed is not None:
+            return composed
     r = check_property(model, p, options, lemmas, budget)
     if r.model_error is not None:
         raise _ModelError(r)
@@ -239,6 +253,8 @@ def _check_bound(model: Model, prop: Property, options: VerifyOptions, lemmas: L
     ex = _Explorer(model, cond, objective, options.seed)
     best: tuple[Fraction, bool, int] | None = None   # (objective value, attained, depth)
     last = min(EXPLORE_DEPTH, options.depth)
+    exact: tuple[Fraction, bool, int] | None = None  # best before the switch to the relaxation
+    exact_ex = ex
     depth, unknown = 0, None
     for _round in range(4):
         while depth < last and budget.left() > 0:
@@ -247,6 +263,7 @@ def _check_bound(model: Model, prop: Property, options: VerifyOptions, lemmas: L
             if status == "unknown" and not ex.enc.linear:
                 # nonlinear/transcendental: a candidate from the linear relaxation (cos <= 1, ...);
                 # it is only a candidate: the proof and a replayed witness below decide
+                exact, exact_ex = best, ex  # (the optimum of the shallower exact unrollings: a candidate too)
                 ex = _Explorer(model, cond, objective, options.seed, linear=True)
                 status, val, attained, _t = ex.at(depth, budget.capped(budget.left() / 4))
                 attained = True  # try the candidate as a maximum: the witness must show it
@@ -288,7 +305,8 @@ def _check_bound(model: Model, prop: Property, options: VerifyOptions, lemmas: L
         text = f"A[] {to_text(bound)}"
         if attained and _interval_top(model, objective) == value:
             # no state has the objective above it: the bound holds at every step without a solver
-            return _tighten(model, prop, options, lemmas, budget, ex, sign, v, attained, at, "intervals")
+            out = _tighten(model, prop, options, lemmas, budget, ex, sign, v, attained, at, "intervals")
+            return _settle(model, prop, options, lemmas, budget, ex, sign, objective, out, exact, exact_ex)
         r = _decide(model, Property("A[]", bound, text), options, lemmas, budget.capped(budget.left() * 2 / 3))
         if r.verdict == Verdict.VIOLATED and r.trace is not None and len(r.trace.steps) > last:
             last = len(r.trace.steps)  # a deeper step goes beyond: explore up to it
@@ -307,11 +325,44 @@ def _check_bound(model: Model, prop: Property, options: VerifyOptions, lemmas: L
                 _result(prop, Verdict.UNKNOWN, "optimize", budget,
                         f"the optimum {_fmt(v)} is of over-approximated functions (no step shown to reach it); {why}")
         out = _tighten(model, prop, options, lemmas, budget, ex, sign, v, attained, at, r.engine)
-        if out.verdict == Verdict.UNKNOWN and out.model_error is None:
-            return _relaxed_runs(model, prop, options, lemmas, budget, ex, sign, objective) or out
-        return out
+        return _settle(model, prop, options, lemmas, budget, ex, sign, objective, out, exact, exact_ex)
     return _result(prop, Verdict.UNKNOWN, "optimize", budget,
                    unknown or "the optimum kept growing with the depth (no bound found)")
+
+
+def _settle(model, prop, options, lemmas, budget, ex, sign, objective, out: QueryResult,
+            exact: tuple[Fraction, bool, int] | None, exact_ex: _Explorer) -> QueryResult:
+    """``out`` for the relaxation's optimum, unless it is ``unknown``: then the other
+    candidates. The optimum of the exact unrollings before the switch to the relaxation
+    (5000603: ``clamp(A0.reward * min(K0, ...), 1, 2)`` is 1 at every step up to depth 3,
+    the relaxation's 2 no step reaches: ``sup <= 2`` is proved but not tight), by the same
+    proof and replayed witness as every candidate (:func:`_exact_candidate`, with
+    ``exact_ex``, their explorer, for the closed formula); then the
+    runs' extreme (:func:`_relaxed_runs`)."""
+    if out.verdict != Verdict.UNKNOWN or out.model_error is not None or not _relaxed(ex):
+        return out
+    return _exact_candidate(model, prop, options, lemmas, budget, exact_ex, sign, exact) or \
+        _relaxed_runs(model, prop, options, lemmas, budget, ex, sign, objective) or out
+
+
+def _exact_candidate(model, prop, options, lemmas, budget, ex, sign, exact: tuple[Fraction, bool, int] | None
+                     ) -> QueryResult | None:
+    """The exact unrollings' optimum ``exact`` (objective value, attained, depth) as the
+    answer: ``A[] φ => e <= v`` (``<`` when not attained) proved for every step and
+    :func:`_tighten` (a replayed witness, or the closed formula) shows it tight. None
+    where either fails (or there is no such optimum, or no time)."""
+    if exact is None or budget.left() <= 0:
+        return None
+    value, attained, at = exact
+    v = value * sign
+    op = ("<=" if attained else "<") if sign > 0 else (">=" if attained else ">")
+    bound = _imply(prop.body, _cmp(op, prop.target, v))
+    r = _decide(model, Property("A[]", bound, f"A[] {to_text(bound)}"), options, lemmas,
+                budget.capped(budget.left() / 2))
+    if r.verdict != Verdict.PROVED:
+        return None
+    out = _tighten(model, prop, options, lemmas, budget, ex, sign, v, attained, at, r.engine)
+    return out if out.verdict != Verdict.UNKNOWN or out.model_error is not None else None
 
 
 def _relaxed(ex: _Explorer) -> bool:
@@ -370,6 +421,9 @@ def _from_runs(model: Model, prop: Property, options: VerifyOptions, lemmas: Lem
         if r.verdict == Verdict.PROVED:
             goal = _and(cond, _cmp(">=" if sign > 0 else "<=", e, v))
             w = witness.replay(model, goal, "E<>", inputs)
+            if w.undecided:  # reached at 60 digits only: not shown over the reals
+                why = "the value reached is not decided over the reals"
+                break
             if not w.ok:
                 raise InternalError(f"the run reaching {_fmt(v)} for {prop.text!r} does not replay: {w.reason}")
             trace = witness.to_trace(model, f"E<> {to_text(goal)}", w.steps)
@@ -392,6 +446,11 @@ def _from_runs(model: Model, prop: Property, options: VerifyOptions, lemmas: Lem
         simple = _simple_bound(model, prop, options, lemmas, budget, sign, objective, found)
         if simple is not None:
             return simple
+        # no exact value shown: the highest run brackets it where a bound just above it is proved
+        # (5000592: the composition proves 11/3 + 1.8e-9, the run reaches 3.6e-18 below it)
+        bracket = _run_bracket(model, prop, options, lemmas, budget, sign, objective, found[0], found[1])
+        if bracket is not None:
+            return bracket
     # runs may go higher through sqrt, exp, ... (values simulate.extreme skips): bracket the highest
     near = _inexact_extreme(model, cond, objective, 2 * options.depth, min(RUN_SECONDS, max(0.0, budget.left() / 4)),
                             options.seed) if budget.left() > 0 else None
@@ -471,6 +530,8 @@ def _inexact_extreme(model, cond, objective, max_depth, seconds, seed) -> tuple[
     pools = simulate.input_pools(model, cond, time.monotonic() + seconds * 0.3)
     best: tuple[Fraction, list[dict]] | None = None
     for inputs, it in simulate._runs(model, pools, max_depth, t_end, random.Random(seed)):
+        if it is None:  # (the end of a run)
+            continue
         try:
             v = it.evaluate(objective) if it.evaluate(cond) else None
         except witness.UNDEFINED:
@@ -485,8 +546,9 @@ def _run_bracket(model, prop, options, lemmas, budget, sign, objective, val, inp
     value that depends on ``sqrt``, ``exp``, ... (no exact rational): bracket it. The bound
     ``v`` just above the run's value (by :func:`_tolerance`) is proved for every step,
     and a witness replayed from the same inputs reaches the lower end: ``proved`` with
-    ``bracket`` (:func:`_bracket`'s meaning). None where either fails or the bracket is
-    wider than the tolerance."""
+    ``bracket`` (:func:`_bracket`'s meaning), unless a run reaches an undefined step
+    (:func:`_undefined_step` raises :class:`_ModelError`). None where either fails or the
+    bracket is wider than the tolerance."""
     from movemo.verify import simulate
 
     cond, e = prop.body, prop.target
@@ -507,6 +569,9 @@ def _run_bracket(model, prop, options, lemmas, budget, sign, objective, val, inp
     if not w.ok:
         return None  # (the run reaches a, by the exact semantics; a witness check that disagrees: no answer)
     trace = witness.to_trace(model, f"E<> {to_text(goal)}", w.steps)
+    # a run to an undefined step is the answer still (SPEC 6), as before an unknown: the bound's
+    # proof does not meet it (2000469: ``exp(1/1000) ** 2 - x ** (-2)`` at x = 0); raises _ModelError
+    _undefined_step(model, prop, options, lemmas, budget)
     return _bracketed(prop, budget, f"simulation + {r.engine} (bracket)", sign, top * sign, a * sign, trace)
 
 

@@ -13,7 +13,10 @@ So, for a query whose body reads nothing but rewards, locations and constants:
    the proved range lemmas; where that is not enough, by Z3 on one step of the
    automaton's cone from a lemma state (:class:`movemo.verify.sanity._RewardStep`: the
    optimum, confirmed by an unsatisfiable check, or a bisection of proved bounds), for
-   ``A[]`` queries only and for at most :data:`SOLVER_SECONDS`.
+   ``A[]`` queries only and for at most :data:`SOLVER_SECONDS`. A location that no edge
+   links to the initial one (every guard taken as true) is in no step and adds nothing;
+   an ``ite`` whose condition the box decides takes that branch only; ``exp`` and
+   ``sqrt`` of a bounded argument are bounded by their (widened) values at its ends.
 2. **Combined** by interval arithmetic over the query's body (the combined reward is
    :attr:`Model.reward` over those ranges), evaluated in three values: true for every
    point of the box, false for every point, or undecided.
@@ -239,14 +242,27 @@ def location_ranges(model: Model, lemmas: Lemmas, names: Iterable[str] | None = 
         def walk_AutoReward(self, n):
             return out.get(n.automaton, (None, None))
 
+        def walk_Ite(self, n):
+            # a condition the box decides picks its branch (``ite((1 != 2) || ..., 1, 5)`` is 1)
+            t = _box_truth(self, n.cond)
+            return self.walk(n.then) if t is True else self.walk(n.other) if t is False else super().walk_Ite(n)
+
+        def walk_Call(self, n):
+            if n.fn in ("exp", "sqrt"):  # (other calls: the arguments are walked once, by super)
+                got = _monotone_call(n.fn, [self.walk(a) for a in n.args])
+                if got is not None:
+                    return got
+            return super().walk_Call(n)
+
     order = [a for a in model.reward_order if a in wanted]
     for n in order + sorted(wanted - set(order)):  # (an automaton reward_order leaves out: last)
         w = Boxed(model, {})
         acc: Range | None = None
         per_loc[n] = {}
+        linked = _linked(model, n)
         for loc in model.automaton(n).locations:
             box = boxes[(n, loc.name)]
-            if box.empty():
+            if box.empty() or loc.name not in linked:
                 continue
             w.box = box
             try:
@@ -257,6 +273,74 @@ def location_ranges(model: Model, lemmas: Lemmas, names: Iterable[str] | None = 
             acc = r if acc is None else _join(acc, r)
         out[n] = acc if acc is not None else (None, None)
     return out, per_loc
+
+
+def _linked(model: Model, name: str) -> set[str]:
+    """The locations of automaton ``name`` that its edges link to its initial one (every
+    guard taken as true): a location only changes along an edge, so no step is in
+    another (5000592: ``A1`` starts in ``l0``, which no edge leaves; the rewards of ``l1``
+    and ``l2`` bound nothing)."""
+    auto = model.automaton(name)
+    seen, todo = {auto.initial}, [auto.initial]
+    while todo:
+        src = todo.pop()
+        for e in auto.edges:
+            if e.source == src and e.target not in seen:
+                seen.add(e.target)
+                todo.append(e.target)
+    return seen
+
+
+def _box_truth(walker, e: Expr) -> bool | None:
+    """A condition over the box: True (at every point of it), False (at none) or None."""
+    if isinstance(e, BoolLit):
+        return e.value
+    if isinstance(e, Unary) and e.op == "!":
+        t = _box_truth(walker, e.arg)
+        return None if t is None else not t
+    if isinstance(e, Binary) and e.op in ("&&", "||", "=>"):
+        a, b = _box_truth(walker, e.left), _box_truth(walker, e.right)
+        if e.op == "=>":
+            a = None if a is None else not a
+        if e.op == "&&":
+            return False if False in (a, b) else (True if a is True and b is True else None)
+        return True if True in (a, b) else (False if a is False and b is False else None)
+    if isinstance(e, Binary) and e.op in _NEGATE:
+        return _compare(e.op, walker.walk(e.left), walker.walk(e.right))
+    return None
+
+
+def _up(v: Fraction) -> float:
+    """The float64 number at or above ``v``."""
+    f = float(v)
+    return math.nextafter(f, math.inf) if Fraction(f) < v else f
+
+
+def _down(v: Fraction) -> float:
+    """The float64 number at or below ``v``."""
+    f = float(v)
+    return math.nextafter(f, -math.inf) if Fraction(f) > v else f
+
+
+EXP_TOP = 700  # exp's argument above which no upper bound is formed (float64's exp overflows near 709.78)
+SQRT_TOP = Fraction(10) ** 300  # sqrt's (within float64's range)
+
+
+def _monotone_call(fn: str, xs: list[Range]) -> Range | None:
+    """``exp`` and ``sqrt`` of an interval (both increasing): the libm values at its ends
+    (at float64 numbers outside it) widened outward (:func:`_widen`), so the range holds
+    the real value; None where this does not apply (another function, an end that is
+    unbounded or too large, a negative ``sqrt`` argument)."""
+    if fn not in ("exp", "sqrt") or len(xs) != 1:
+        return None
+    lo, hi = xs[0]
+    if hi is None or hi > (EXP_TOP if fn == "exp" else SQRT_TOP) or (fn == "sqrt" and (lo is None or lo < 0)):
+        return None
+    f = math.exp if fn == "exp" else math.sqrt
+    low = Fraction(0)
+    if lo is not None and not (fn == "exp" and lo < -EXP_TOP):
+        low = max(low, _widen(f(_down(lo)), False))
+    return (low, _widen(f(_up(hi)), True))
 
 
 def _float_range(model: Model, box: _Box, rewards: Mapping[str, Range], e: Expr) -> Range:

@@ -127,8 +127,9 @@ class _Search:
     details: dict = field(default_factory=dict)
     full_budget: Budget = None    # type: ignore[assignment]  # ``budget`` plus the simulation's reserve
     pools: Any = None             # the simulation's inputs (built on first use)
+    falsifier: Any = None         # the simulation's runs, resumed by every try (built on first use)
     sim_runs: int = 0             # the simulation's tries after the solvers started (see _bmc_next)
-    sim_seeds: int = 0            # every try, each with a seed of its own
+    sim_seeds: int = 0            # every try (one search, resumed: see _simulate)
     rationalize_left: float = RATIONALIZE_TOTAL  # [s]
     full_environment: bool = False  # the cone keeps every assumption (see movemo.verify.cone)
 
@@ -218,7 +219,7 @@ def _bmc_found(search: _Search, u, m, depth: int) -> QueryResult | None:
     if not r.ok and r.env_step is not None and not search.full_environment and model.assumptions:
         raise _WidenEnvironment()  # assumptions left out of the cone cannot be met: search again with them
     if not r.ok:
-        if u.approximated or algebraic:
+        if u.approximated or algebraic or r.undecided:
             search.spurious = True
             why = "over-approximated functions" if u.approximated else "irrational values"
             search.details["spurious"] = f"depth {len(steps)}: {r.reason} (found through {why})"
@@ -357,6 +358,45 @@ class _BMCBase:
             self.solver.add([z3.Not(d.condition) for d in st.divisions if d.undefined])
 
 
+def _defined(st) -> list:
+    """The step's own divisions, square roots and ``exp`` are defined (taken before the
+    query's terms are added). A run stops at an undefined step (SPEC 6: a model error,
+    which the engines report where the defined runs give no verdict), so induction need
+    only show the invariant after defined steps, as BMC looks at defined runs only.
+    Without it Z3's arbitrary ``x / 0`` broke true properties at every k (fuzz seed
+    5000321: ``A[] reward != 0.5`` with a reward ``sin(x) ** -2``, which is >= 1 where
+    it is defined, timed out; with it k = 0 proves it). Asserted only by k = 0's second
+    try, after the search for a cone whose every first step is undefined found none (that
+    error is the answer there: ``tests/verify/test_unknowns_safety.py``); k >= 1 keeps its
+    plain paths (assumed there too, seed 5000783's BMC ended ``unknown`` instead of
+    ``violated``)."""
+    return [z3.Not(d.condition) for d in st.divisions if d.undefined]
+
+
+KIND0_DEFINED_TRY = 2.0  # [s] at most, for k = 0 over the defined steps (see _kind0_defined)
+
+
+def _kind0_defined(search: _Search) -> bool:
+    """k-induction with k = 0 again, with the step assumed defined (:func:`_defined`),
+    where the step can be undefined and k = 0 failed without that assumption."""
+    base = _base(search, "kind", search.options.seed)
+    if not base.defined or search.budget.left() <= 0:
+        return False
+    inv, side = search.inv(base.enc, base.st)
+    base.solver.push()
+    try:
+        base.solver.add(side)
+        base.solver.add(base.defined)
+        res = _check(base.solver, search.budget.capped(min(KIND0_DEFINED_TRY, search.budget.left() / 4)),
+                     z3.Not(inv))
+    finally:
+        base.solver.pop()
+    if res == z3.unsat:
+        search.details["defined"] = "induction over the defined steps"
+        return True
+    return False
+
+
 class _KindBase:
     """An arbitrary lemma state and one step from it (k-induction with k = 0)."""
 
@@ -370,6 +410,7 @@ class _KindBase:
         self.st = enc.step(pre, 1)
         self.solver.add(self.st.constraints)
         self.solver.add(self.st.environment)
+        self.defined = _defined(self.st)  # asserted only by _kind0_defined
 
 
 FLOAT64_WITNESS_TRY = 5  # the float64 encoding's satisfiable checks took 2-3 s where the reals' took 0.02-0.8 s
@@ -749,6 +790,8 @@ def _trace_result(search: _Search, inputs: list[dict], engine: str) -> QueryResu
     if search.float64:
         return _float_found(search, inputs, engine)
     r = witness.replay(model, prop.body, prop.kind, inputs)
+    if r.undecided:  # the run meets the goal only at 60 digits: no trace over the reals
+        return None
     if not r.ok:
         raise InternalError(f"{engine} trace for {prop.text!r} does not replay: {r.reason}")
     inputs = witness.shorten(model, prop.body, prop.kind, inputs[:len(r.steps)],
@@ -765,10 +808,15 @@ def _trace_result(search: _Search, inputs: list[dict], engine: str) -> QueryResu
                        tuple(search.details.items()))
 
 
-def _simulate(search: _Search, seconds: float, early: bool = False) -> QueryResult | None:
-    """The falsifier of :mod:`movemo.verify.simulate` for ``seconds`` (its input pools are
-    built once per query); a run it finds is a verdict like a BMC trace. ``early``: a
-    try before the solvers, which leaves the later tries (:func:`_bmc_next`) as they were."""
+def _simulate(search: _Search, seconds: float, early: bool = False,
+              final: bool = False) -> QueryResult | None:
+    """The falsifier of :mod:`movemo.verify.simulate` for ``seconds``; a run it finds is
+    a verdict like a BMC trace. Its input pools and its runs are built once per query
+    and every try resumes them (:class:`~movemo.verify.simulate.Falsifier`): a run
+    thousands of steps long adds up over the tries. ``early``: a try before the
+    solvers, which leaves the later tries (:func:`_bmc_next`) as they were. ``final``:
+    the last try before ``unknown``, with :data:`SIM_FINAL_LONG` of it for the long runs
+    (BMC found nothing shallow). A deep target gets :data:`SIM_DEEP` per try."""
     from movemo.verify import simulate
 
     seconds = min(seconds, search.full_budget.left())
@@ -777,16 +825,26 @@ def _simulate(search: _Search, seconds: float, early: bool = False) -> QueryResu
     t0 = time.monotonic()
     if search.pools is None:
         search.pools = simulate.input_pools(search.model, search.prop.body, t0 + seconds * 0.3)
+    if search.falsifier is None:
+        search.falsifier = simulate.Falsifier(search.model, search.prop.body, search.prop.kind,
+                                              SIM_DEPTH * search.options.depth, search.pools,
+                                              seed=search.options.seed + 1)
+    if search.falsifier.deep and not early:  # a target thousands of steps deep: runs need the time
+        seconds = min(max(seconds, min(SIM_DEEP, search.budget.left() / 3)), search.full_budget.left())
     search.sim_seeds += 1
     if not early:
         search.sim_runs += 1
-    inputs = simulate.falsify(search.model, search.prop.body, search.prop.kind, SIM_DEPTH * search.options.depth,
-                              seconds - (time.monotonic() - t0), seed=search.options.seed + search.sim_seeds,
-                              pools=search.pools)
+    inputs = search.falsifier.run(seconds - (time.monotonic() - t0), SIM_FINAL_LONG if final else None)
     search.details["simulation"] = search.details.get("simulation", 0.0) + (time.monotonic() - t0)
     if inputs is None:
         return None
     return _trace_result(search, inputs, "simulation")
+
+
+SIM_FINAL_LONG = 0.5   # the long runs' share (at least) of the last try before ``unknown``
+SIM_DEEP = 4.0         # [s] at least (and a third of the budget left), for a try after the solvers
+#                        started, where the query or the model compares a clock or counter with a
+#                        constant far beyond the simulated depth (simulate.deep_target)
 
 
 SIM_EARLY = 0.5        # [s] at most (and a tenth of the budget), for the simulation of an E<> query
@@ -1023,6 +1081,8 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
         found = _model_error_search(search, min(budget.left(), MODEL_ERROR_TRY / 3), max_depth=1)
         if found is not None:
             return _proved(search, "k-induction") if use_kind and _kind_without_runs(search) else found
+        if use_kind and _kind0_defined(search):  # a first step is defined (or may be): over those
+            return _proved(search, "k-induction")
     held, hold = None, use_bmc and not search.float64  # (hold: the model error is still to be looked for)
     # k-induction with k >= 1 is built on its first use (most witnesses are found first)
     want_kind = use_kind and search.unknown_reason is None
@@ -1067,7 +1127,7 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
         if found is not None:
             return found
     if use_sim:  # the last falsifier before unknown: the reserve and whatever the engines left
-        found = _simulate(search, min(budget.left(), max(reserve, SIM_RESERVE_MAX)))
+        found = _simulate(search, min(budget.left(), max(reserve, SIM_RESERVE_MAX)), final=True)
         if found is not None:
             return found
     if search.spurious and search.float64:

@@ -45,6 +45,8 @@ from movemo.lang.expr import (
     BoolLit,
     Expr,
     ExprWalker,
+    Num,
+    Pow,
     TotalReward,
     Unary,
     Var,
@@ -72,7 +74,7 @@ def _check_time(t_end: float | None) -> None:
 
 @dataclass(frozen=True)
 class Candidate:
-    kind: str                      # "range" | "interval" | "locfact" | "init"
+    kind: str                      # "range" | "interval" | "locfact" | "init" | "const"
     text: str
     name: str | None = None        # variable or clock (range/interval)
     lo: Fraction | None = None
@@ -80,7 +82,7 @@ class Candidate:
     automaton: str | None = None
     location: str | None = None
     atom: Expr | None = None
-    polarity: bool = True
+    polarity: bool = True          # a locfact's atom holds (True) or not; a const's value
 
     def fits(self, enc: Encoder) -> bool:
         """Every name it reads is part of the encoder's cone."""
@@ -104,6 +106,9 @@ class Candidate:
             assert self.name is not None and bound is not None  # set for these kinds
             t = s.vars[self.name] if self.name in s.vars else s.clocks[self.name]
             return t >= q(bound) if self.lo is not None else t <= q(bound)
+        if self.kind == "const":  # a boolean variable keeps its value
+            assert self.name is not None
+            return s.vars[self.name] == z3.BoolVal(self.polarity)
         if self.kind == "init":
             init = enc.initial_state()
             eqs = [s.locs[a] == init.locs[a] for a in s.locs]
@@ -334,6 +339,31 @@ class _IntervalStep(StepWalker):
         """The combined reward is no state either."""
 
 
+_CONST_BOOLS: dict = {}  # per process: id(model) -> (model, {name: value})
+
+
+def constant_bools(model: Model) -> dict[str, bool]:
+    """The boolean variables no update can change: never assigned, or assigned only the
+    literal of their initial value. Their value is known in every state, so a guard that
+    reads one is decided (a location entered only through ``b`` with ``b`` always false is
+    never entered), and ``b == init`` is a lemma candidate: without it k-induction starts
+    from a state with ``b`` true (fuzz seed 5000136: ``A[] reward <= 0.45`` ended ``no
+    violation up to depth 15``, every induction check through such a state)."""
+    hit = _CONST_BOOLS.get(id(model))
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    out = {v.name: bool(v.init) for v in model.variables if v.type == BOOL}
+    for a in model.automata:
+        for e in a.edges:
+            for u in e.updates:
+                if u.target in out and not (isinstance(u.expr, BoolLit) and u.expr.value == out[u.target]):
+                    del out[u.target]
+    if len(_CONST_BOOLS) >= 8:
+        _CONST_BOOLS.clear()
+    _CONST_BOOLS[id(model)] = (model, out)
+    return out
+
+
 _NEGATED = {"<": ">=", "<=": ">", ">": "<=", ">=": "<", "==": "!=", "!=": "=="}
 
 
@@ -356,6 +386,8 @@ def _truth(model: Model, env: Mapping, e: Expr, automaton: str, location: str) -
     the lemma it needs)."""
     if isinstance(e, BoolLit):
         return e.value
+    if isinstance(e, Var) and e.ty == BOOL:
+        return constant_bools(model).get(e.name)
     if isinstance(e, At) and e.automaton == automaton:
         return e.location == location
     if isinstance(e, Unary) and e.op == "!":
@@ -415,6 +447,8 @@ def candidates(model: Model, t_end: float | None = None) -> list[Candidate]:
 
 def _all_candidates(model: Model, t_end: float | None = None) -> list[Candidate]:
     out = [Candidate("init", "before step 1 the state is the initial one")]
+    for name, value in sorted(constant_bools(model).items()):
+        out.append(Candidate("const", f"{name} == {'true' if value else 'false'}", name=name, polarity=value))
     for v in model.variables:
         if v.range is not None:
             out.append(Candidate("range", f"{v.name} >= {v.range[0]}", name=v.name, lo=v.range[0]))
@@ -617,6 +651,8 @@ def _simulate_filter(model: Model, cands: list[Candidate], steps: int = 150, see
             try:
                 if c.kind == "locfact":
                     ok = bool(it.evaluate(c.atom)) == c.polarity
+                elif c.kind == "const":
+                    ok = bool(it.variables[c.name]) == c.polarity
                 else:
                     v = it.variables[c.name] if c.name in it.variables else it.clocks[str(c.name)]
                     bound = c.lo if c.lo is not None else c.hi
@@ -705,7 +741,7 @@ def lemma_groups(model: Model, cands: list[Candidate]) -> list[tuple[Any, list[i
 
 def _fits_cone(c: Candidate, cone: Any) -> bool:
     """:meth:`Candidate.fits` for a cone (without an encoder)."""
-    if c.kind in ("range", "interval"):
+    if c.kind in ("range", "interval", "const"):
         return c.name in cone.variables or c.name in cone.clocks
     if c.kind == "init":
         return True
@@ -714,9 +750,33 @@ def _fits_cone(c: Candidate, cone: Any) -> bool:
             and r.clocks <= cone.clocks and r.all_signals <= cone.signals)
 
 
+#: of the time left, what a Houdini round with hard candidates (:func:`_hard`) may take
+HARD_ROUND_SHARE = 0.3
+
+
+def _hard(c: Candidate) -> bool:
+    """A location fact whose atom is nonlinear (a product of two non-constants, a power, a
+    division by a non-constant) or transcendental. One such atom can make a whole
+    Houdini round time out (fuzz seed 5000783: ``sqrt(abs(f)) >= s * s`` and ``(-r) ** 3
+    != 2`` among 17 candidates: 10 s, and the part kept nothing, the ranges included)."""
+    if c.kind != "locfact" or c.atom is None:
+        return False
+    for n in iter_nodes(c.atom):
+        if getattr(n, "fn", None) in _TRANSCENDENTAL or isinstance(n, Pow):
+            return True
+        if isinstance(n, Binary) and n.op == "/" and not isinstance(n.right, Num):
+            return True
+        if isinstance(n, Binary) and n.op == "*" and not isinstance(n.left, Num) and not isinstance(n.right, Num):
+            return True
+    return False
+
+
 def _houdini_part(enc: Encoder, cands: list[Candidate], members: list[int], timeout: float,
                   seed: int) -> set[int]:
-    """Houdini on one encoder's step: the largest jointly inductive subset of ``members``."""
+    """Houdini on one encoder's step: the largest jointly inductive subset of ``members``
+    (``timeout`` per round; where a round with hard candidates gives up, after a share
+    of that, they are dropped and Houdini goes on with the rest: any subset it ends
+    with is proved inductive by its last round)."""
     # 1. true in the initial state (psig is irrelevant there: started is false)
     init = enc.initial_state()
     alive = []
@@ -730,7 +790,6 @@ def _houdini_part(enc: Encoder, cands: list[Candidate], members: list[int], time
     s0 = enc.arbitrary_state("h")
     st = enc.step(s0, 1, rewards=False)
     solver = z3.Solver()
-    solver.set("timeout", int(timeout * 1000))
     solver.set("random_seed", seed)
     solver.add(enc.well_formed(s0))
     solver.add(st.constraints)
@@ -741,7 +800,10 @@ def _houdini_part(enc: Encoder, cands: list[Candidate], members: list[int], time
     for i in alive:
         solver.add(z3.Implies(flags[i], pre[i]))
     alive_set = set(alive)
+    hard = {i for i in alive if _hard(cands[i])}
     while alive_set:
+        # a round with hard candidates gets a share of the time: where it gives up they go
+        solver.set("timeout", max(1, int(1000 * timeout * (HARD_ROUND_SHARE if hard & alive_set else 1))))
         solver.push()
         solver.add(z3.Or(*[z3.Not(post[i]) for i in alive_set]))
         res = solver.check(*[flags[i] for i in alive_set])
@@ -750,6 +812,9 @@ def _houdini_part(enc: Encoder, cands: list[Candidate], members: list[int], time
             break
         if res != z3.sat:
             solver.pop()
+            if hard & alive_set:
+                alive_set -= hard
+                continue
             return set()
         m = solver.model()
         dead = {i for i in alive_set if not z3.is_true(m.eval(post[i], model_completion=True))}

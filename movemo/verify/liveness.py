@@ -55,6 +55,7 @@ Proofs:
 from __future__ import annotations
 
 import dataclasses
+import random
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -346,6 +347,9 @@ class _LassoSearch:
         self.s.set("random_seed", seed)
         self.u = self.enc.unroll(0)
         self.facts: list = []          # per step: the goal fact (for loop conditions)
+        # called once the short tries of a check timed out: True stops that check (unknown)
+        self.on_stall: Callable[[], bool] | None = None
+        self.stalled = False           # ... and it did
 
     def depth(self) -> int:
         return len(self.u.steps)
@@ -389,6 +393,9 @@ class _LassoSearch:
             if res != z3.unknown or ("timeout" not in self.s.reason_unknown() and "canceled" not in \
                     self.s.reason_unknown()):
                 return res
+        if self.on_stall is not None and self.on_stall():
+            self.stalled = True
+            return z3.unknown
         self.s.set("random_seed", self.seed)
         self.s.set("timeout", budget.ms())
         return self.s.check(*assumptions)
@@ -463,7 +470,8 @@ def _state_key(rule: LoopRule, st: State) -> tuple:
 _TAIL_TRIES = (1, 4, 12, 30)   # repeats of a clockless state at which a clock-tail loop is tried
 
 
-def _constant_tail(model: Model, rule: LoopRule, prefix: list[dict], judge, values, tail: int = 40) -> _Found | None:
+def _constant_tail(model: Model, rule: LoopRule, prefix: list[dict], judge, values, tail: int = 40,
+                   t_end: float | None = None) -> _Found | None:
     """A concrete lasso: the prefix, then its last input repeated until the state repeats
     (steady driving, standing still). Cheap, and checked exactly like any lasso. First
     under the loop equivalence; then, where that finds none, comparing the state without
@@ -471,18 +479,21 @@ def _constant_tail(model: Model, rule: LoopRule, prefix: list[dict], judge, valu
     (a few tries, each a small Z3 query)."""
     if not prefix:
         return None
-    return _repeat_tail(model, rule, prefix, judge, values, tail, rule, None) or \
-        _repeat_tail(model, rule, prefix, judge, values, tail, _clockless(rule), _TAIL_TRIES)
+    return _repeat_tail(model, rule, prefix, judge, values, tail, rule, None, t_end) or \
+        _repeat_tail(model, rule, prefix, judge, values, tail, _clockless(rule), _TAIL_TRIES, t_end)
 
 
 def _repeat_tail(model: Model, rule: LoopRule, prefix: list[dict], judge, values, tail: int, keyed: LoopRule,
-                 tries: tuple[int, ...] | None) -> _Found | None:
+                 tries: tuple[int, ...] | None, t_end: float | None = None) -> _Found | None:
     """:func:`_constant_tail` with states keyed by ``keyed``: a repeated key closes a loop
-    from its first visit (``tries`` None), or from its last visit at the ``tries``-th repeats."""
+    from its first visit (``tries`` None), or from its last visit at the ``tries``-th repeats.
+    ``t_end`` (a ``time.monotonic()`` instant): give up then (each check replays the run)."""
     it = witness.exact_interpreter(model)
     seen = {_state_key(keyed, it.state()): (0, 0)}   # key -> (first or last step, repeats)
     inputs: list[dict] = []
     for j in range(1, len(prefix) + tail + 1):
+        if t_end is not None and time.monotonic() > t_end:
+            return None
         sv = prefix[j - 1] if j <= len(prefix) else prefix[-1]
         try:
             r = it.step(sv)
@@ -872,14 +883,85 @@ def check_liveness(model: Model, prop: Property, options: VerifyOptions, lemmas:
         judge = _judge_leads_to
     values = {"phi": phi} if psi is None else {"phi": phi, "psi": psi}
     avoid_fn = lambda enc, st, side: _holds(enc, avoid, st, side)  # noqa: E731
+    # the solver's search leaves the simulated lasso search its share (see _simulated_lasso)
+    reserve = min(SIM_LASSO_MAX, SIM_LASSO_SHARE * budget.left())
     # with a model error at hand, the lasso search leaves time to give it (Z3's timeouts are
     # soft: a search that runs to the end of the budget may see the worker killed first)
-    search_budget = budget.capped(ERROR_HELD_SHARE * budget.left()) if error is not None else budget
+    search_budget = budget.capped(ERROR_HELD_SHARE * budget.left() if error is not None else
+                                  max(0.0, budget.left() - reserve))
+    simulated: list[QueryResult | None] = []
+
+    def sim_once() -> QueryResult | None:
+        if not simulated:
+            simulated.append(_simulated_lasso(model, prop, rule, judge, values, budget, min(reserve, budget.left()),
+                                              options.seed))
+        return simulated[0]
+
     r = _search(model, prop, rule, goal, judge, values, avoid_fn, good, bad, options, lemmas, search_budget,
-                bounded_proof=prop.kind != "-->")
+                bounded_proof=prop.kind != "-->", stall=sim_once)
+    if r.verdict == Verdict.UNKNOWN:
+        sim = sim_once()
+        if sim is not None:
+            return sim
     if r.verdict == Verdict.UNKNOWN and error is not None:
         return _model_error_answer(prop, error, budget)
     return r
+
+
+#: the simulated lasso search (:func:`_simulated_lasso`): its share of the budget, at most SIM_LASSO_MAX [s]
+SIM_LASSO_SHARE = 0.1
+SIM_LASSO_MAX = 2.0
+SIM_LASSO_PREFIX = 4   # [steps] the longest random prefix before the constant tail
+SIM_TAIL = 20          # [steps] the held input after the prefix, at most
+SIM_TAIL_PROOFS = 4    # tries that may close a loop on growing clocks (a Z3 proof each)
+SIM_SEARCH_SHARE = 0.6  # of its time, what the search may take (the rest: accepting the lasso)
+
+
+def _simulated_lasso(model: Model, prop: Property, rule: LoopRule, judge, values: dict[str, Expr], budget: Budget,
+                     seconds: float, seed: int) -> QueryResult | None:
+    """A lasso of the exact semantics found by simulation, where the solver's search ended
+    without a verdict (it keeps :data:`SIM_LASSO_SHARE` of the budget for this).
+
+    The solver's first depth can already be a nonlinear query that takes the whole budget
+    (fuzz seed 5000097: ``E[] true``, a reward ``sqrt(f) * f`` with ``f`` an ``exp``, ended
+    ``unknown`` at depth 0), while any run that stands still on one input answers it.
+    Short random prefixes from the simulator's input pools (range ends, the typical value,
+    where the model's comparisons meet), each followed by its last input held until the
+    state repeats (:func:`_constant_tail`). Only a lasso that
+    :func:`check_lasso` replays on the exact semantics is taken (as every solver lasso),
+    so this answers ``reachable``/``violated`` and never proves anything."""
+    from movemo.verify.simulate import input_pools
+
+    if seconds <= 0:
+        return None
+    # the search stops early: the replays that round and nicen a lasso need the rest
+    t_end = time.monotonic() + SIM_SEARCH_SHARE * seconds
+    pools = input_pools(model, prop.body, time.monotonic() + seconds / 4)
+    rng = random.Random(seed)
+    # the plain input first (typical values, else 0 or the range end nearest to it): the
+    # environment and the steps are checked by the replay, so no solver completes it here
+    plain = {el.key: el.typical if el.typical is not None else min(max(Fraction(0), el.lo), el.hi)
+             for el in model.signal_elements}
+    tries: list[list[dict]] = [[plain]] + [[v] for v in pools.vectors]
+    keys = [el.key for el in model.signal_elements]
+    found, n = None, 0
+    while found is None and time.monotonic() < t_end:
+        n += 1
+        if tries:
+            prefix = tries.pop(0)
+        else:
+            prefix = [{k: rng.choice(pools.values[k]) for k in keys} for _ in range(rng.randint(1, SIM_LASSO_PREFIX))]
+        # the clock-tail proofs of _constant_tail are Z3 queries: only on the first tries, in time
+        proofs = n <= SIM_TAIL_PROOFS and t_end - time.monotonic() > 2 * TAIL_PROOF_MS / 1000
+        found = (_constant_tail(model, rule, prefix, judge, values, SIM_TAIL, t_end) if proofs else
+                 _repeat_tail(model, rule, prefix, judge, values, SIM_TAIL, rule, None, t_end))
+    if found is None:
+        return None
+    trace, _ = _accept(model, rule, found, judge, values, prop.text, budget)
+    if trace is None:
+        return None
+    bad = Verdict.REACHABLE if prop.kind == "E[]" else Verdict.VIOLATED
+    return _result(prop, bad, "lasso-simulation", budget, trace=trace, details={"lasso": "simulated"})
 
 
 ERROR_HELD_SHARE = 0.6  # of the time left that a --> query's lasso search gets where a model error is held
@@ -995,9 +1077,14 @@ def _leads_to_start(search: _LassoSearch, prop: Property) -> Any:
 
 
 def _search(model, prop, rule, goal, judge, values, avoid_fn, good, bad, options, lemmas, budget,
-            bounded_proof: bool, query_text: str | None = None) -> QueryResult:
+            bounded_proof: bool, query_text: str | None = None,
+            stall: Callable[[], QueryResult | None] | None = None) -> QueryResult:
+    """The lasso search and the proofs; ``stall`` (the simulated lasso, at most once) is
+    asked where a check's short tries timed out: its lasso ends the search."""
     depth_max = min(options.depth, LIVE_DEPTH)
     search = _LassoSearch(model, rule, goal, options.seed)
+    if stall is not None:
+        search.on_stall = lambda: stall() is not None
     tried_rank, reason, spurious = False, None, None
     query_text = query_text or prop.text
     for n in range(1, depth_max + 1):
@@ -1039,6 +1126,9 @@ def _search(model, prop, rule, goal, judge, values, avoid_fn, good, bad, options
             if k is not None:
                 return _result(prop, good, "bounded response", budget,
                                details={"bound": f"ψ within {k} steps after φ"})
+    early = stall() if stall is not None and search.stalled else None
+    if early is not None:
+        return early
     if not tried_rank and budget.left() > 0:
         how = _ranking(model, rule.encoded, avoid_fn, lemmas, budget, options.seed)
         if how is not None:

@@ -21,6 +21,7 @@ drawn up to ``max_depth`` (which may exceed the BMC depth: a run is a run).
 
 from __future__ import annotations
 
+import math
 import random
 import time
 from dataclasses import dataclass, field
@@ -28,12 +29,12 @@ from fractions import Fraction
 
 import z3
 
-from movemo.lang.expr import BOOL, COMPARE_OPS, Binary, Expr, iter_nodes, reads
+from movemo.lang.expr import BOOL, COMPARE_OPS, Binary, Expr, Num, Unary, iter_nodes, reads
 from movemo.lang.model import Model
 from movemo.limits import MAX_TRACE_STEPS
 
-__all__ = ["Pools", "input_pools", "falsify", "LONG_DEPTH", "LONG_SHARE", "extreme", "exact_end_value",
-           "model_error_run"]
+__all__ = ["Pools", "input_pools", "falsify", "Falsifier", "deep_target", "LONG_DEPTH", "LONG_SHARE",
+           "DEEP_SHARE", "extreme", "exact_end_value", "model_error_run"]
 
 ATOM_TIMEOUT = 0.2  # [s] per Z3 question while the pools are built
 
@@ -165,13 +166,17 @@ def _draw(rng: random.Random, model: Model, pools: Pools, base: dict | None) -> 
     return out
 
 
-def _runs(model: Model, pools: Pools, max_depth: int, t_end: float, rng: random.Random, errors: bool = False):
+def _runs(model: Model, pools: Pools, max_depth: int, t_end: float, rng: random.Random, errors: bool = False,
+          ends: bool = False):
     """Random runs of the exact semantics until ``t_end``: yields ``(inputs, interpreter)``
     after every step (the list grows in place: copy it to keep it). The inputs hold
     for a while, alternate within a small palette, or are drawn anew (see the module
     docstring); an input the environment refuses is drawn again. With ``errors``, a
     legal input on which the model is undefined (a model error) is yielded as
-    ``(inputs with it, None)``; otherwise it is drawn again too."""
+    ``(inputs with it, None)``; otherwise it is drawn again too. With ``ends``, it
+    yields ``(None, None)`` after each run: with ``t_end = inf`` (a :class:`Falsifier`'s
+    runs, which its caller suspends) a model whose every first input is refused still
+    yields."""
     from movemo.verify import witness
 
     it = witness.exact_interpreter(model)
@@ -208,6 +213,8 @@ def _runs(model: Model, pools: Pools, max_depth: int, t_end: float, rng: random.
             yield inputs, it
             if time.monotonic() >= t_end:
                 break
+        if ends:
+            yield None, None
 
 
 #: of :func:`falsify`'s time, the share given to long periodic runs (:func:`_long_runs`)
@@ -251,44 +258,128 @@ def _long_runs(model: Model, pools: Pools, t_end: float, rng: random.Random):
         yield None, None
 
 
+def _constant(e: Expr) -> Fraction | None:
+    """The value of a literal (``1000``, ``-2.5``), else None."""
+    if isinstance(e, Unary) and e.op == "-":
+        v = _constant(e.arg)
+        return None if v is None else -v
+    return e.value if isinstance(e, Num) else None
+
+
+def deep_target(model: Model, body: Expr, max_depth: int) -> bool:
+    """Whether the query compares a clock with a constant it passes only after more than
+    ``max_depth`` steps (``c >= 1000`` at ``dt = 0.1``), or an int variable with one a
+    counter bumped once a step passes only that late: a goal that probably only a long
+    periodic run reaches (see :class:`Falsifier`). Only the query's own comparisons
+    count: a model's guard ``c > 1000`` seldom decides a query (fuzz models: a query in
+    nine is flagged when the model's count too, one in thirty without)."""
+    ints = {v.name for v in model.variables if v.type == "int"}
+    for atom in _atoms([body]):
+        for side, other in ((atom.left, atom.right), (atom.right, atom.left)):
+            c = _constant(side)
+            if c is None:
+                continue
+            r = reads(other)
+            if (r.clocks and abs(c) > max_depth * model.dt) or (r.variables & ints and abs(c) > max_depth):
+                return True
+    return False
+
+
+#: the long runs' share (instead of :data:`LONG_SHARE`) where :func:`deep_target` holds
+DEEP_SHARE = 0.8
+
+
+class Falsifier:
+    """The search of :func:`falsify`, kept between calls: one random generator and the
+    two kinds of runs, suspended where the last call's time ended and resumed by the
+    next :meth:`run`. The engines try the simulation several times per query, each for
+    a second or two; a fresh search each time would restart every long run at step 0,
+    and a clock compared with 1000 at ``dt = 0.1`` (10,000 steps, about 2 s of runs)
+    would never be reached. Resumed, the long runs add up over the calls.
+
+    Every run it returns is a real run of the exact semantics, as :func:`falsify`'s."""
+
+    def __init__(self, model: Model, body: Expr, kind: str, max_depth: int, pools: Pools, seed: int = 0):
+        self.model, self.body, self.kind = model, body, kind
+        self.deep = deep_target(model, body, max_depth)
+        #: the long runs' share of the time (:data:`DEEP_SHARE` for a deep target)
+        self.long_share = DEEP_SHARE if self.deep else LONG_SHARE
+        self.seconds = 0.0  #: [s] spent in :meth:`run` so far
+        self._pools, self._max_depth, self._rng = pools, max_depth, random.Random(seed)
+        self._short = self._new_runs(False)
+        self._long = self._new_runs(True)
+
+    def _new_runs(self, long: bool):
+        # no deadline inside the runs: a run is suspended (not ended) when a call's time ends
+        if long:
+            return _long_runs(self.model, self._pools, math.inf, self._rng)
+        return _runs(self.model, self._pools, self._max_depth, math.inf, self._rng, ends=True)
+
+    def run(self, seconds: float, long_share: float | None = None) -> list[dict] | None:
+        """Inputs of a run whose last step meets the goal, found within ``seconds`` (the
+        runs go on from where the last call stopped), or None. ``long_share``: the long
+        runs' share of this call, at least their usual one (a last try before
+        ``unknown`` after BMC found nothing shallow)."""
+        t0 = time.monotonic()
+        t_end = t0 + seconds
+        share = max(self.long_share, long_share or 0.0)
+        # the two kinds of runs take turns in slices of SLICE seconds (a shallow or a deep
+        # answer is found in about the same time as by either alone)
+        try:
+            while time.monotonic() < t_end:
+                for long, part in ((False, 1 - share), (True, share)):
+                    found = self._turn(self._long if long else self._short,
+                                       min(t_end, time.monotonic() + SLICE * part))
+                    if found is not None:
+                        # the run that met the goal is not continued: a caller that cannot
+                        # use it (float64: the monitor does not show it) gets other runs next
+                        if long:
+                            self._long = self._new_runs(True)
+                        else:
+                            self._short = self._new_runs(False)
+                        return found
+            return None
+        finally:
+            self.seconds += time.monotonic() - t0
+
+    def _turn(self, runs, stop: float) -> list[dict] | None:
+        """The runs of one kind until ``stop``: a copy of the inputs that meet the goal, or None."""
+        from movemo.verify import witness
+
+        for inputs, it in runs:
+            if it is not None:
+                try:
+                    met = witness.goal_met(self.model, self.body, self.kind, [], it)
+                except witness.UNDEFINED:
+                    met = False
+                if met:
+                    return list(inputs)
+            if time.monotonic() >= stop:
+                break
+        return None
+
+
 def falsify(model: Model, body: Expr, kind: str, max_depth: int, seconds: float, seed: int = 0,
             pools: Pools | None = None) -> list[dict] | None:
     """Inputs of a run whose last step meets the goal (``A[]``: ``body`` false; ``E<>``:
     true), found within ``seconds``, or None. The inputs are flat and exact, and their
-    run meets the goal in the exact semantics.
+    run meets the goal in the exact semantics. (One call of a new :class:`Falsifier`;
+    the engines keep one per query.)
 
     Random runs of up to ``max_depth`` steps get most of the time, long periodic runs
-    (:func:`_long_runs`) :data:`LONG_SHARE` of it: a target thousands of steps
-    deep is a real counterexample like any other (replayed), but only a run that
-    keeps one input pattern gets there.
+    (:func:`_long_runs`) :data:`LONG_SHARE` of it (:data:`DEEP_SHARE` where
+    :func:`deep_target` holds): a target thousands of steps deep is a real
+    counterexample like any other (replayed), but only a run that keeps one input
+    pattern gets there.
 
     The runs are made in the exact semantics, not in float64 (faster, but it decides
     boundaries differently, the very places the inputs aim at: a clock summing
     ``dt = 0.1`` passes 1.5 one step early in float64).
     """
-    from movemo.verify import witness
-
     t_end = time.monotonic() + seconds
     if pools is None:
         pools = input_pools(model, body, time.monotonic() + seconds * 0.3)
-    rng = random.Random(seed)
-    # the two kinds of runs take turns in slices of SLICE seconds (a shallow or a deep
-    # answer is found in about the same time as by either alone)
-    both = ((_runs(model, pools, max_depth, t_end, rng), 1 - LONG_SHARE),
-            (_long_runs(model, pools, t_end, rng), LONG_SHARE))
-    while time.monotonic() < t_end:
-        for runs, share in both:
-            stop = min(t_end, time.monotonic() + SLICE * share)
-            for inputs, it in runs:
-                try:
-                    met = it is not None and witness.goal_met(model, body, kind, [], it)
-                except witness.UNDEFINED:
-                    met = False
-                if met:
-                    return inputs
-                if time.monotonic() >= stop:
-                    break
-    return None
+    return Falsifier(model, body, kind, max_depth, pools, seed).run(t_end - time.monotonic())
 
 
 def model_error_run(model: Model, max_depth: int, seconds: float, seed: int = 0,

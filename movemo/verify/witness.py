@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from fractions import Fraction
@@ -51,6 +52,7 @@ class Replay:
     reason: str = ""
     error_step: int | None = None  # the model is undefined here (division by zero, sqrt of a negative)
     env_step: int | None = None    # the inputs break the environment here (a range, an assumption)
+    undecided: bool = False        # a comparison the 60-digit cos, sin, ... cannot decide over the reals
 
 
 # what the reference semantics raises where the model is undefined (SPEC 3: a model error)
@@ -86,17 +88,30 @@ def step_or_error(it: Interpreter, sv: dict) -> tuple[StepResult | None, str | N
 def replay(model: Model, body, kind: str, inputs: list[dict]) -> Replay:
     """Run ``inputs`` through the exact reference semantics; cut at the first goal step.
 
+    Values computed through ``cos sin tanh sqrt exp`` carry their error bound
+    (:mod:`movemo.balls`): a comparison the 60-digit evaluation cannot decide over the
+    reals ends the replay with ``undecided`` (the trace shows nothing over the reals).
+
     A step where the model is undefined (a model error, not a spurious trace) is
     reported in ``error_step``.
     """
-    it = exact_interpreter(model)
+    from movemo.balls import CheckedExactOps, Undecided, centers
+
+    it = Interpreter(model, exact=True, ops=CheckedExactOps)
     out: list[StepResult] = []
     for n, sv in enumerate(inputs, 1):
-        r, why = step_or_error(it, sv)
+        try:
+            r, why = step_or_error(it, sv)
+        except Undecided as e:
+            return Replay(False, out, f"step {n}: not decided over the reals ({e})", undecided=True)
         if r is None:
             if why:
                 return Replay(False, out, f"step {n}: {why}", error_step=n)
             return Replay(False, out, f"step {n}: the signals are outside the environment", env_step=n)
+        # the record keeps the 60-digit values (the same as the unchecked replay's)
+        plain = centers(r.variables), centers(r.clocks), centers(r.rewards)
+        if any(a is not b for a, b in zip(plain, (r.variables, r.clocks, r.rewards))):  # (no == on balls)
+            r = dataclasses.replace(r, variables=plain[0], clocks=plain[1], rewards=plain[2])
         out.append(r)
         env = env_violations(r)
         if env:
@@ -105,6 +120,8 @@ def replay(model: Model, body, kind: str, inputs: list[dict]) -> Replay:
             met = goal_met(model, body, kind, out, it)
         except UNDEFINED as e:
             return Replay(False, out, f"step {n}: the property is undefined ({e})")
+        except Undecided as e:
+            return Replay(False, out, f"step {n}: the property is not decided over the reals ({e})", undecided=True)
         if met:
             return Replay(True, out)
     return Replay(False, out, "the property is not " + ("violated" if kind == "A[]" else "met") + " in the replay")

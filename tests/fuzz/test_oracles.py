@@ -310,3 +310,41 @@ def test_bracket_trace_must_reach_its_end():
     assert oracles.bracket_problems(p, lo, hi) == []
     inf = parse_property("inf: reward", m)
     assert oracles.bracket_problems(inf, Fraction(0), Fraction(0)) == []
+
+
+def test_batched_monitor_check_runs_the_c_chunks_and_sees_a_wrong_env(monkeypatch):
+    """The C kernel steps 4 environments per chunk (and the rest one by one): the oracle
+    also runs every model's runs side by side in one monitor of 5 or more environments,
+    and a wrong value in any one environment is a mismatch."""
+    import movemo.monitor as monitor
+    from movemo.errors import MovemoError
+    from movemo.lang.loader import loads_model
+
+    checked = 0
+    for seed in range(3, 12):
+        try:
+            model = loads_model(generate_model(seed).yaml(), "m.yaml")
+        except MovemoError:
+            continue
+        checked += 1
+        runs = oracles.random_runs(model, 3, 5, seed=seed)
+        assert oracles.monitor_mismatches(model, runs, ("c", "vector")) == []
+    assert checked >= 5
+    runs = oracles.random_runs(FIG1, 2, 5, seed=1)
+    real = monitor.compile_model
+
+    def broken(*args, **kw):
+        mon = real(*args, **kw)
+        if mon.n_envs >= 5:
+            step = mon.step
+
+            def bad(x):
+                total = step(x).copy()
+                total[4] += 1.0
+                return total
+            mon.step = bad
+        return mon
+
+    monkeypatch.setattr(monitor, "compile_model", broken)
+    bad = oracles.monitor_mismatches(FIG1, runs, ("c",))
+    assert bad and "batched (5 envs) env 4" in bad[0], bad

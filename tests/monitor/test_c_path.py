@@ -276,3 +276,38 @@ def test_auto_path_uses_c_above_threshold(torcs_model):
     assert compile_model(torcs_model, rt.SCALAR_MAX_ENVS + 1).path == "c"
     assert compile_model(torcs_model, 5000).path == "c"
 
+
+
+@needs_cc
+@pytest.mark.parametrize("bad_env", [5, 1030, 1499])
+def test_model_error_counts_the_changes_of_the_envs_before_it(bad_env):
+    """A model error mid-block: the envs before it stepped, and their location changes
+    are counted as the scalar path counts them. (The kernel's sub-block start was named
+    like the first clock, ``c0``: the error path counted from the clock's value, missing
+    changes or reading past the copy of the old locations.)"""
+    b = ModelBuilder("clocked")
+    b.signal("x", -1, 1)
+    b.clock("t")
+    a = b.automaton("A", "s")
+    a.location("s", reward="t")
+    a.location("u", reward="1")
+    a.edge("s", "u", when="1 / x > 1.5")  # a division by a signal: the error path
+    a.edge("u", "s", when="x < 0")
+    model = b.build()
+    n = 1500
+    mons = [compile_model(model, n, path=p) for p in ("c", "scalar")]
+    xs = np.where(np.arange(n) % 3 == 0, 0.5, -0.5)[:, None]
+    for step in range(5):  # the clock reaches 5 (as a long: a sub-block start of 5)
+        for mon in mons:
+            mon.step(xs if step % 2 == 0 else -xs)
+    rows = -xs  # env 0 (in u) changes location before the error
+    rows[bad_env] = 0.0
+    for mon in mons:
+        with pytest.raises(ZeroDivisionError):
+            mon.step(rows)
+    sc, ss = (m.get_state() for m in mons)
+    assert sc.keys() == ss.keys()
+    for key in sc.keys() - {"prev"}:  # the model reads no prev(): C keeps none
+        assert np.array_equal(sc[key], ss[key]), key
+    assert [mons[0].episode_stats(i) for i in (0, bad_env - 1)] == \
+        [mons[1].episode_stats(i) for i in (0, bad_env - 1)]

@@ -232,3 +232,8 @@ def test_a_query_error_trace_replays_as_the_querys_error(tmp_path):
     assert facts["summary"]["status"] == Status.MODEL_ERROR and facts["summary"]["error_in"] == "query"
     assert "the query is undefined (sqrt of a negative number" in facts["summary"]["model_error"]
     assert (tmp_path / "out" / "plot.png").exists()
+    text = runner.invoke(cli, ["replay", _write(tmp_path, trace), "--model", str(mpath), "-o", str(tmp_path / "o2"),
+                               "--no-sim"])
+    # the human summary counts the steps before the query's undefined step, not "defined steps"
+    assert "the query is undefined at step 1" in text.output and "the model is defined there" in text.output
+    assert "defined step(s)" not in text.output

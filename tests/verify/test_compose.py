@@ -148,6 +148,8 @@ def _observed_within(model, ranges, seconds: float, seed: int) -> None:
     """Every reward that runs of the exact semantics (boundary-aimed inputs) reach lies in its range."""
     pools = input_pools(model, BoolLit(True, ty="bool"), time.monotonic() + seconds / 3)
     for _inputs, it in _runs(model, pools, 6, time.monotonic() + seconds, random.Random(seed)):
+        if it is None:  # (the end of a run)
+            continue
         for name, (lo, hi) in ranges.items():
             v = it.evaluate(AutoReward(name, ty="real"))
             assert (lo is None or v >= lo) and (hi is None or v <= hi), (name, v, lo, hi)

@@ -75,6 +75,8 @@ def _holds(it: Interpreter, c: Candidate, locations: dict) -> bool:
         assert c.atom is not None  # a location fact has its atom
         return bool(it.evaluate(c.atom)) == c.polarity
     name = str(c.name)
+    if c.kind == "const":  # a boolean variable that keeps its value
+        return it.variables[name] == c.polarity
     v = it.variables[name] if name in it.variables else it.clocks[name]
     if c.lo is not None:
         return v >= c.lo

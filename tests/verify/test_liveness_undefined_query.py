@@ -42,4 +42,4 @@ def test_a_liveness_query_undefined_at_some_input_gets_a_verdict(lo, query):
     if r.trace is not None:  # a lasso never steps where the query divides by zero
         key = "v[1]" if "v[1]" in query else "v[0]"
         for s in r.trace.steps:
-            assert Fraction(s.signal_dict()[key]) != 0
+            assert Fraction(s.signals[key]) != 0  # flat keys: "v[1]"
