@@ -316,17 +316,22 @@ def _round_candidates(v: Fraction, lo: Fraction, hi: Fraction, typical: Fraction
 
 def _suffix_ok(model: Model, body, kind: str, it: Interpreter, state, inputs: list[dict], n: int) -> bool:
     """From ``state`` (before step n+1), steps n.. of ``inputs`` meet the goal at the last one only."""
+    from movemo.balls import Undecided
+
     it.set_state(state)
     last = len(inputs) - 1
-    for i in range(n, len(inputs)):
-        r, _ = step_or_error(it, inputs[i])
-        if r is None or env_violations(r):
-            return False
-        try:
-            if goal_met(model, body, kind, [], it):
-                return i == last
-        except UNDEFINED:
-            return False
+    try:
+        for i in range(n, len(inputs)):
+            r, _ = step_or_error(it, inputs[i])
+            if r is None or env_violations(r):
+                return False
+            try:
+                if goal_met(model, body, kind, [], it):
+                    return i == last
+            except UNDEFINED:
+                return False
+    except Undecided:  # not shown over the reals (see replay): not a nicer trace
+        return False
     return False
 
 
@@ -334,12 +339,17 @@ def nicen(model: Model, body, kind: str, inputs: list[dict], keys: set[str], bud
     """Greedy rounding of ``keys`` at every step while the replay keeps the goal.
 
     Step by step, from a snapshot of the state before the step: a trial re-runs only
-    the suffix of the trace.
+    the suffix of the trace. Trials are judged as :func:`replay` judges (comparisons
+    decided over the reals): a rounded input that meets the goal only at 60 digits is
+    not taken (fuzz seed 7000280: ``A0.reward >= v`` with ``v`` the 60-digit value
+    of the reward at the rounded input).
     """
+    from movemo.balls import CheckedExactOps, Undecided
+
     t_end = time.monotonic() + budget
     inputs = [dict(x) for x in inputs]
     bounds = {el.key: (el.lo, el.hi, el.typical) for el in model.signal_elements}
-    it = exact_interpreter(model)
+    it = Interpreter(model, exact=True, ops=CheckedExactOps)
     state = it.state()
     for n in range(len(inputs)):
         for key in sorted(keys):
@@ -358,8 +368,11 @@ def nicen(model: Model, body, kind: str, inputs: list[dict], keys: set[str], bud
                     inputs = candidate
                     break
         it.set_state(state)
-        if step_or_error(it, inputs[n])[0] is None:
-            return inputs  # cannot happen for a replayed trace; never crash over cosmetics
+        try:
+            if step_or_error(it, inputs[n])[0] is None:
+                return inputs  # cannot happen for a replayed trace; never crash over cosmetics
+        except Undecided:
+            return inputs
         state = it.state()
     return inputs
 

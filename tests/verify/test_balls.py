@@ -8,6 +8,7 @@ tanh sqrt exp`` and refuses to decide what the bound does not.
 
 from __future__ import annotations
 
+import dataclasses
 from fractions import Fraction
 
 import mpmath
@@ -16,6 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from movemo.balls import Ball, CheckedExactOps, Undecided
+from movemo.lang.expr import Num
 from movemo.lang.loader import loads_model
 from movemo.lang.properties import loads_properties
 from movemo.verify import verify_properties, witness
@@ -79,7 +81,8 @@ def _inside(b, real) -> bool:
     with mpmath.workdps(150):
         lo = mpmath.mpf((c - r).numerator) / (c - r).denominator
         hi = mpmath.mpf((c + r).numerator) / (c + r).denominator
-        return lo <= real <= hi
+        slack = mpmath.mpf(10) ** -140 * max(1, abs(real))  # (the 150-digit reference rounds 5/17 too)
+        return lo - slack <= real <= hi + slack
 
 
 rationals = st.fractions(min_value=-3, max_value=3, max_denominator=1000).filter(lambda f: f != 0)
@@ -122,3 +125,24 @@ def test_undecided_comparisons_raise():
     assert b > Fraction(999, 1000) and b != 2 and not (b < Fraction(1, 2))
     with pytest.raises(Undecided):
         _ = 1 / (b - 1)
+
+
+def test_nicen_keeps_only_inputs_the_replay_decides():
+    """Rounding an input must not land where the goal holds only at 60 digits: ``reward >=
+    v`` with ``v`` the 60-digit value at ``w = 1`` holds at ``w = 1.0000001`` over the reals,
+    but at ``w = 1`` only by rounding (fuzz seed 7000280 crashed with "nicened trace does
+    not replay")."""
+    from movemo.semantics import ExactOps
+
+    text = MODEL.replace('"exp(w) * exp(-w)"', '"100 + exp(w)"')
+    m = loads_model(text, "e.yaml")
+    v = 100 + ExactOps.fn("exp", Fraction(1))
+    (p0,) = loads_properties("E<> reward >= 0\n", m, "p.q")
+    body = dataclasses.replace(p0.body, right=Num(v, ty="real"))  # (a literal that long is refused)
+    p = dataclasses.replace(p0, body=body)
+    inputs = [{"w": Fraction(10000001, 10000000)}]
+    assert witness.replay(m, p.body, p.kind, inputs).ok
+    nice = witness.nicen(m, p.body, p.kind, inputs, {"w"}, budget=5.0)
+    r = witness.replay(m, p.body, p.kind, nice)
+    assert r.ok, (nice, r.reason)
+    assert nice[0]["w"] != 1
