@@ -73,7 +73,10 @@ def test_asking_for_phases_changes_no_verdict(spec):
     phases: dict = {}
     timed = verify_properties(m, props, opts, phases=phases)
     assert [r.verdict for r in timed] == [r.verdict for r in plain]
-    assert [r.engine for r in timed] == [r.engine for r in plain]
+    # which trace search finds a witness first (BMC or the simulation, which share the
+    # query's time in slices) is a matter of timing; every other engine must be the same
+    same = {"simulation": "trace search", "bmc": "trace search"}
+    assert [same.get(r.engine, r.engine) for r in timed] == [same.get(r.engine, r.engine) for r in plain]
     assert phases["queries"] > 0.0 or not props
 
 
