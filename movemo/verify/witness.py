@@ -341,7 +341,7 @@ def nicen(model: Model, body, kind: str, inputs: list[dict], keys: set[str], bud
     Step by step, from a snapshot of the state before the step: a trial re-runs only
     the suffix of the trace. Trials are judged as :func:`replay` judges (comparisons
     decided over the reals): a rounded input that meets the goal only at 60 digits is
-    not taken (fuzz seed 7000280: ``A0.reward >= v`` with ``v`` the 60-digit value
+    not taken (fuzz seed 7000215: ``A0.reward >= v`` with ``v`` the 60-digit value
     of the reward at the rounded input).
     """
     from movemo.balls import CheckedExactOps, Undecided

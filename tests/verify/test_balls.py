@@ -130,7 +130,7 @@ def test_undecided_comparisons_raise():
 def test_nicen_keeps_only_inputs_the_replay_decides():
     """Rounding an input must not land where the goal holds only at 60 digits: ``reward >=
     v`` with ``v`` the 60-digit value at ``w = 1`` holds at ``w = 1.0000001`` over the reals,
-    but at ``w = 1`` only by rounding (fuzz seed 7000280 crashed with "nicened trace does
+    but at ``w = 1`` only by rounding (fuzz seed 7000215 crashed with "nicened trace does
     not replay")."""
     from movemo.semantics import ExactOps
 
