@@ -291,6 +291,15 @@ def _linked(model: Model, name: str) -> set[str]:
     return seen
 
 
+def _connective(op: str, a: bool | None, b: bool | None) -> bool | None:
+    """``a op b`` for ``&&``, ``||``, ``=>`` in three-valued logic (None: either way)."""
+    if op == "=>":
+        a = None if a is None else not a
+    if op == "&&":
+        return False if False in (a, b) else (True if a is True and b is True else None)
+    return True if True in (a, b) else (False if a is False and b is False else None)
+
+
 def _box_truth(walker, e: Expr) -> bool | None:
     """A condition over the box: True (at every point of it), False (at none) or None."""
     if isinstance(e, BoolLit):
@@ -299,12 +308,7 @@ def _box_truth(walker, e: Expr) -> bool | None:
         t = _box_truth(walker, e.arg)
         return None if t is None else not t
     if isinstance(e, Binary) and e.op in ("&&", "||", "=>"):
-        a, b = _box_truth(walker, e.left), _box_truth(walker, e.right)
-        if e.op == "=>":
-            a = None if a is None else not a
-        if e.op == "&&":
-            return False if False in (a, b) else (True if a is True and b is True else None)
-        return True if True in (a, b) else (False if a is False and b is False else None)
+        return _connective(e.op, _box_truth(walker, e.left), _box_truth(walker, e.right))
     if isinstance(e, Binary) and e.op in _NEGATE:
         return _compare(e.op, walker.walk(e.left), walker.walk(e.right))
     return None
@@ -499,12 +503,8 @@ def _truth(model: Model, e: Expr, ranges: Mapping[str, Range], at: Mapping[str, 
         t = _truth(model, e.arg, ranges, at, float64)
         return None if t is None else not t
     if isinstance(e, Binary) and e.op in ("&&", "||", "=>"):
-        a, b = _truth(model, e.left, ranges, at, float64), _truth(model, e.right, ranges, at, float64)
-        if e.op == "=>":
-            a = None if a is None else not a
-        if e.op == "&&":
-            return False if False in (a, b) else (True if a is True and b is True else None)
-        return True if True in (a, b) else (False if a is False and b is False else None)
+        return _connective(e.op, _truth(model, e.left, ranges, at, float64),
+                           _truth(model, e.right, ranges, at, float64))
     if isinstance(e, Binary) and e.op in _NEGATE:
         x, y = _value_range(model, ranges, e.left, float64), _value_range(model, ranges, e.right, float64)
         return _compare(e.op, x, y)
