@@ -232,6 +232,25 @@ long mv_run(long i0, long n, const double *S, void **ctx, long flags, long *err,
 """
 
 
+#: the floor of the state a step with statistics must move besides the signals: each
+#: env's row of per-automaton rewards written and its row of reward sums read and
+#: written (``%d`` signals, ``%d`` = automata + 1 elements per row; ``ctx`` the kernel's
+#: table, ``R`` and ``sums`` its entries 6 and 9: the monitor's own arrays, overwritten)
+_ROWS_FLOOR_KERNEL = """long mv_run(long i0, long n, const double *S, void **ctx, long flags, long *err, double *out) {
+    double *R = ctx[6], *sums = ctx[9];
+    (void)flags; (void)err;
+    for (long i = i0; i < n; i++) {
+        const double *s = S + i * %d;
+        double a = 0.0;
+        for (int j = 0; j < %d; j++) a += s[j];
+        for (int j = 0; j < %d; j++) { R[i * %d + j] = a; sums[i * %d + j] += a; }
+        out[i] = a;
+    }
+    return 0;
+}
+"""
+
+
 def kernel_breakdown(model, n: int, quick: bool) -> dict:
     """Where the C path's time goes at N = ``n``, per env-step (thread CPU time, so
     the waits for a core on this shared machine do not count; alternating rounds).
@@ -242,7 +261,10 @@ def kernel_breakdown(model, n: int, quick: bool) -> dict:
     array, the error test); ``c_sum_of_rows``: a C loop summing every signal of each
     row (reading the signals from memory, nothing else); ``c_cos_one_signal``: libm
     ``cos`` of one signal per env (the TORCS model calls it once per env-step, for
-    its Speed reward). Differences are medians of per-round differences.
+    its Speed reward); ``c_rows_rewards_sums``: the row sum, and each env's row of
+    rewards written and of reward sums updated (the memory every step with statistics
+    moves besides the signals, change counters aside). Differences are medians of
+    per-round differences.
     """
     from movemo.monitor.ccode import load_kernel
 
@@ -264,6 +286,8 @@ def kernel_breakdown(model, n: int, quick: bool) -> dict:
     for name, expr in (("c_sum_of_rows", row_sum), ("c_read_one_signal", f"s[{col}]"),
                        ("c_cos_one_signal", f"cos(s[{col}])")):
         fns[name] = raw(load_kernel(_FLOOR_KERNEL % (ns, expr)).run, 0)
+    w = len(model.automata) + 1
+    fns["c_rows_rewards_sums"] = raw(load_kernel(_ROWS_FLOOR_KERNEL % (ns, ns, w, w, w)).run, 0)
     calls = max(4, (2**16 if quick else 2**19) // n)
     per: dict[str, list[float]] = {k: [] for k in fns}
     for f in fns.values():
@@ -285,7 +309,9 @@ def kernel_breakdown(model, n: int, quick: bool) -> dict:
                 "check (kernel_check_stats - kernel_stats)": diff("kernel_check_stats", "kernel_stats"),
                 "statistics (kernel_check_stats - kernel_check)": diff("kernel_check_stats", "kernel_check"),
                 "step_only": float(np.median(a["kernel_step_only"])),
-                "cos (c_cos_one_signal - c_read_one_signal)": diff("c_cos_one_signal", "c_read_one_signal")},
+                "cos (c_cos_one_signal - c_read_one_signal)": diff("c_cos_one_signal", "c_read_one_signal"),
+                "reward rows and sums (c_rows_rewards_sums - c_sum_of_rows)":
+                    diff("c_rows_rewards_sums", "c_sum_of_rows")},
             "load_average": _loadavg()}
 
 

@@ -644,7 +644,7 @@ def check_error_trace(model: Model, trace_json: dict, body=None) -> list[str]:
     from movemo.verify.results import Trace
 
     trace = Trace.from_json(json.loads(json.dumps(trace_json)), model)
-    it = Interpreter(model, exact=True)
+    it = _search_interpreter(model, True)  # an exp that overflows float64 raises, in an assume too
     for n, ts in enumerate(trace.steps, 1):
         try:
             r = it.step(ts.signal_dict())
@@ -738,7 +738,7 @@ def _bound_trace_end(model: Model, prop, trace_json: dict) -> tuple[list[str], F
     from movemo.verify.results import Trace
 
     trace = Trace.from_json(json.loads(json.dumps(trace_json)), model)
-    it = Interpreter(model, exact=True)
+    it = _search_interpreter(model, True)  # an exp that overflows float64 raises, in an assume too
     for n, ts in enumerate(trace.steps, 1):
         try:
             r = it.step(ts.signal_dict())

@@ -413,6 +413,24 @@ static inline mv_d mv_vmin(mv_d m, mv_d x) { return mv_vsel(x < m, x, m); }
 static inline mv_d mv_vmax(mv_d m, mv_d x) { return mv_vsel(x > m, x, m); }
 static inline mv_d mv_vld(const double *p) { mv_d x; memcpy(&x, p, sizeof x); return x; }
 static inline void mv_vst(double *p, mv_d x) { memcpy(p, &x, sizeof x); }
+/* the first m (1..8) bytes at p as the low bytes of a word, and back (m a constant) */
+static inline int64_t mv_lw(const void *p, int m) { uint64_t x = 0; memcpy(&x, p, (size_t)m); return (int64_t)x; }
+static inline void mv_sw(void *p, int64_t x, int m) { memcpy(p, &x, (size_t)m); }
+/* the first m (1..4) elements: a row's last piece (m a constant: one load or store) */
+static inline mv_d mv_vldn(const double *p, int m) { mv_d x = MV_D(0.0); memcpy(&x, p, (size_t)m * 8); return x; }
+static inline void mv_vstn(double *p, mv_d x, int m) { memcpy(p, &x, (size_t)m * 8); }
+#if defined(__clang__)
+#define MV_SHUF(a, b, ...) __builtin_shufflevector(a, b, __VA_ARGS__)
+#else
+#define MV_SHUF(a, b, ...) __builtin_shuffle(a, b, (mv_l){__VA_ARGS__})
+#endif
+/* o[q] = {a[q], b[q], c[q], d[q]}: lanes (envs) to rows, a 4x4 transpose (moves bits only) */
+static inline void mv_t4(mv_d a, mv_d b, mv_d c, mv_d d, mv_d *o) {
+    const mv_d u0 = MV_SHUF(a, b, 0, 4, 2, 6), u1 = MV_SHUF(a, b, 1, 5, 3, 7);
+    const mv_d u2 = MV_SHUF(c, d, 0, 4, 2, 6), u3 = MV_SHUF(c, d, 1, 5, 3, 7);
+    o[0] = MV_SHUF(u0, u2, 0, 1, 4, 5); o[1] = MV_SHUF(u1, u3, 0, 1, 4, 5);
+    o[2] = MV_SHUF(u0, u2, 2, 3, 6, 7); o[3] = MV_SHUF(u1, u3, 2, 3, 6, 7);
+}
 """
 
 
@@ -604,8 +622,8 @@ def _vector_chunk(model: Model, lt: str, kinds: list[str], row: dict[int, int],
     if prev:
         lines.append(f"        const mv_l fm = (mv_l){{{', '.join(f'fresh[i + {q}]' for q in lanes)}}} != MV_I(0);")
         lines += [f"        const mv_d xp{j} = mv_vsel(fm, xs{j}, mv_vld(P + {j} * n + i));" for j in prev]
-    lines += [f"        mv_l xL{a} = {{{', '.join(f'L[(i + {q}) * {na} + {a}]' for q in lanes)}}};"
-              for a in range(na)]
+    load_l, store_l = _location_words(na, lt)
+    lines += load_l
     for v, kind in enumerate(kinds):
         if kind == "int":
             lines.append(f"        mv_l xv{v} = (mv_l){{{', '.join(f'B[{row[v]} * n + i + {q}]' for q in lanes)}}}"
@@ -617,31 +635,93 @@ def _vector_chunk(model: Model, lt: str, kinds: list[str], row: dict[int, int],
     lines.append("        mv_d xR_;")
     lines += step.lines
     # write back, lane by lane where the arrays are per-env rows
-    for q in lanes:
-        lines += [f"        L[(i + {q}) * {na} + {a}] = ({lt})xL{a}[{q}];" for a in range(na)]
+    lines += store_l
     for v, kind in enumerate(kinds):
         if kind == "int":
             lines += [f"        B[{row[v]} * n + i + {q}] = (uint8_t)(xv{v}[{q}] != 0);" for q in lanes]
         else:
             lines.append(f"        mv_vst(V + {row[v]} * n + i, xv{v});")
     lines += [f"        mv_vst(C + {c} * n + i, xc{c});" for c in range(nc)]
-    for q in lanes:
-        lines += [f"        R[(i + {q}) * {na + 1} + {a}] = xr{a}[{q}];" for a in range(na)]
-        lines.append(f"        R[(i + {q}) * {na + 1} + {na}] = xR_[{q}];")
+    rows, sums = _reward_rows(na)
+    lines += rows
     lines.append("        mv_vst(out + i, xR_);")
     lines += [f"        mv_vst(P + {j} * n + i, xs{j});" for j in prev]
     lines += [f"        memset(fresh + i, 0, {W});",
               *[f"        k[i + {q}] += 1;" for q in lanes],
               f"        for (int q = 0; q < {W}; q++) if (!isfinite(xR_[q]) && bad < 0) bad = i + q;"]
     lines += _prefetch_rows(na, ncol, lanes=W)
-    lines.append("        if (stats) {")
-    for q in lanes:
-        lines += [f"            sums[(i + {q}) * {na + 1} + {a}] += xr{a}[{q}];" for a in range(na)]
-        lines.append(f"            sums[(i + {q}) * {na + 1} + {na}] += xR_[{q}];")
-    lines += ["        }", "    }"]
+    lines += ["        if (stats) {", *sums, "        }", "    }"]
     helpers = (_VPRELUDE + "".join(_vpow_helper(k) for k in sorted(g.powers))
                + "".join(_vlibm(f) for f in sorted(g.libm)))
     return lines, helpers
+
+
+def _location_words(na: int, lt: str) -> tuple[list[str], list[str]]:
+    """The chunk's loads of the location vectors ``xL<a>`` and their stores: each
+    env's row of ``na`` locations is read (and written) as 64-bit words, one vector of
+    the four envs' words per eight automata (int8 locations), a location a shift and
+    a mask of it; little-endian targets only (else lane by lane).
+
+    Why: gathered byte by byte into int64 lanes (and extracted back), the locations
+    took about 13 instructions per automaton and chunk to load; as words the TORCS
+    kernel runs 403 instead of 448 instructions per env-step (callgrind,
+    docs/monitor.md). The words hold exactly the row's bytes (a
+    ``memcpy`` of the row's part, never past it), and a location index is never
+    negative and fits its field, so the shifts and masks move bits only.
+    """
+    if not na:
+        return [], []
+    width = int(lt[3:-2]) // 8  # bytes per location
+    per = 8 // width  # locations per word
+    mask = (1 << (8 * width)) - 1
+    lanes = range(LANES)
+    load = [f"        mv_l {', '.join(f'xL{a}' for a in range(na))};",
+            "#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__"]
+    store = ["#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__"]
+    for w0 in range(0, na, per):
+        auts = range(w0, min(na, w0 + per))
+        nbytes = len(auts) * width
+        words = ", ".join(f"mv_lw(L + (i + {q}) * {na} + {w0}, {nbytes})" for q in lanes)
+        load.append(f"        {{ const mv_l w = {{{words}}};")
+        load += [f"          xL{a} = (w >> {8 * width * (a - w0)}) & MV_I({mask});" for a in auts]
+        load.append("        }")
+        fields = " | ".join(f"(xL{a} << {8 * width * (a - w0)})" if a > w0 else f"xL{a}" for a in auts)
+        store.append(f"        {{ const mv_l w = {fields};")
+        store += [f"          mv_sw(L + (i + {q}) * {na} + {w0}, w[{q}], {nbytes});" for q in lanes]
+        store.append("        }")
+    load.append("#else")
+    load += [f"        xL{a} = (mv_l){{{', '.join(f'L[(i + {q}) * {na} + {a}]' for q in lanes)}}};" for a in range(na)]
+    store.append("#else")
+    for q in lanes:
+        store += [f"        L[(i + {q}) * {na} + {a}] = ({lt})xL{a}[{q}];" for a in range(na)]
+    return load + ["#endif"], store + ["#endif"]
+
+
+def _reward_rows(na: int) -> tuple[list[str], list[str]]:
+    """The chunk's writes of the reward rows ``R`` and the adds to the reward sums
+    ``sums`` (both (n, na + 1), one row per env): the lane vectors ``xr0 .. xR_`` are
+    transposed four at a time (:func:`mv_t4`) into four-element pieces of each env's
+    row, stored (and added to ``sums``) with whole-vector loads and stores.
+
+    Why: written lane by lane, the 4 (na + 1) element extracts, stores and scalar
+    load-add-stores cost the TORCS kernel 29 more instructions per env-step (477
+    against 448, callgrind, docs/monitor.md). Each element is still ``sums + r``, one
+    IEEE add, so the sums are bit for bit those of the scalar body.
+    """
+    w = na + 1
+    vals = [f"xr{a}" for a in range(na)] + ["xR_"]
+    pieces = [vals[a:a + LANES] for a in range(0, w, LANES)]
+    rows = [f"        mv_d rt[{len(pieces)}][{LANES}];  /* rt[g][q]: env i + q, row elements 4 g .. 4 g + 3 */"]
+    for gi, piece in enumerate(pieces):
+        args = piece + ["MV_D(0.0)"] * (LANES - len(piece))
+        rows.append(f"        mv_t4({', '.join(args)}, rt[{gi}]);")
+    sums = []
+    for q in range(LANES):
+        for gi, piece in enumerate(pieces):
+            at, m = f"(i + {q}) * {w} + {LANES * gi}", len(piece)
+            rows.append(f"        mv_vstn(R + {at}, rt[{gi}][{q}], {m});")
+            sums.append(f"            mv_vstn(sums + {at}, mv_vldn(sums + {at}, {m}) + rt[{gi}][{q}], {m});")
+    return rows, sums
 
 
 def _step_body(model: Model, g: CCode) -> list[str]:
@@ -678,7 +758,12 @@ def _prefetch_rows(na: int, ncol: int, lanes: int = 1) -> list[str]:
     are scattered; at N = 65,536 (rows in memory) counting them was a fifth of the
     kernel's time. Read one after the other, the rows are a stream the caches fetch
     ahead; at N = 1,024 (in cache) the prefetches only cost instructions, hence
-    :data:`PREFETCH_MIN_ENVS`.
+    :data:`PREFETCH_MIN_ENVS`. In a vector chunk the rows of ``R`` and ``sums`` too
+    (whole lines of the chunk's four rows): every step writes them (and adds to
+    ``sums``), and beside the signals and the other per-env streams the hardware
+    prefetcher seems not to keep up with them (the TORCS kernel at N = 65,536: 0.91-0.94 of
+    the time with them prefetched; the scalar body, slower per env, gained nothing:
+    docs/monitor.md).
     """
     if not na:
         return []
@@ -688,10 +773,16 @@ def _prefetch_rows(na: int, ncol: int, lanes: int = 1) -> list[str]:
         if len(offs) > 8:  # a wide row: its first lines only
             offs = offs[:8]
         lines += [f"MV_PF(&{arr}[ip * {w} + {o}]);" for o in offs]
+    rw = na + 1  # the rows of R and sums, written (and read) by every step
     if lanes > 1:  # a vector chunk: the rows of each of its envs, PREFETCH_AHEAD on
         return [f"        if (pf) for (long iq = i; iq < i + {lanes}; iq++) {{",
                 f"            const long ip = iq + {PREFETCH_AHEAD} < n ? iq + {PREFETCH_AHEAD} : iq;",
-                *["            " + x for x in lines], "        }"]
+                *["            " + x for x in lines], "        }",
+                f"        if (pf && i + {PREFETCH_AHEAD + lanes} <= n)  /* the chunk's R and sums rows, whole lines */",
+                f"            for (long o = 0; o < {lanes * rw}; o += 8) {{",
+                f"                MV_PF(&R[(i + {PREFETCH_AHEAD}) * {rw} + o]);",
+                f"                MV_PF(&sums[(i + {PREFETCH_AHEAD}) * {rw} + o]);",
+                "            }"]
     return [f"        if (pf) {{  /* ip: the env {PREFETCH_AHEAD} on, or this one near the end */",
             f"            const long ip = i + {PREFETCH_AHEAD} < n ? i + {PREFETCH_AHEAD} : i;",
             *["            " + x for x in lines], "        }"]

@@ -23,7 +23,11 @@ Where the candidate is an optimum of the relaxation (or of an unrolling that
 over-approximates ``exp``, ``sin``, ...) and 2 or 3 fails, the largest value simulated runs
 reach is the next candidate (a relaxation's bound is rarely reached by any step), after the
 optimum of the exact unrollings at the depths before Optimize gave up; a run's value that
-no proof pins exactly is bracketed where a bound just beyond it is proved. Bounds on
+no proof pins exactly is bracketed where a bound just beyond it is proved. The highest
+run of the exact semantics is first polished by a bounded local search over its last
+step's inputs (an extreme inside a range, ``cos`` at -1, is met by no random run), and
+such a run is tried as a bracket's witness before the solver's search (whose witnesses
+near a bound of ``cos``, ``exp``, ... go through their over-approximation). Bounds on
 rewards alone are first tried by the per-automaton composition
 (:mod:`movemo.verify.compose`), as the runner does for safety queries. Before an
 ``unknown``, a short search for a run on which ``e`` or φ is undefined (a division by zero)
@@ -41,6 +45,7 @@ from __future__ import annotations
 import dataclasses
 import decimal
 import math
+import warnings
 from fractions import Fraction
 from typing import Any
 
@@ -406,6 +411,21 @@ def _from_runs(model: Model, prop: Property, options: VerifyOptions, lemmas: Lem
     assert e is not None  # the parser gives every sup/inf its expression
     found = simulate.extreme(model, cond, objective, 2 * options.depth, min(RUN_SECONDS, budget.left() / 4),
                              seed=options.seed)
+    # runs go higher through sqrt, exp, ... (values simulate.extreme skips), polished (a random
+    # run stops short of an extreme inside a range, 7000577: ``sqrt(s2 / 1e-9) * 2 * s1`` as ``s1``
+    # nears 1/3): bracketed first where they beat the exact values (which then are not the sup;
+    # each bound the ladder below tries costs a search for its counterexample)
+    near = _run_near(model, prop, options, budget, objective) if budget.left() > 0 else None
+    if near is not None and (found is None or near[0] > found[0] + _tolerance(found[0])):
+        val, inputs = near
+        exact = simulate.exact_end_value(model, cond, objective, inputs)
+        if exact is not None:  # (a rational value, at a range's end: the ladder below tries it exactly)
+            found = (exact, inputs)
+        else:
+            bracket = _run_bracket(model, prop, options, lemmas, budget, sign, objective, val - _tolerance(val),
+                                   inputs, share=0.75)  # (the best candidate there is: the ladder's are lower)
+            if bracket is not None:
+                return bracket
     why = "no proof that it bounds every step"
     for _round in range(RUN_ROUNDS):
         if found is None or budget.left() <= 0:
@@ -449,14 +469,6 @@ def _from_runs(model: Model, prop: Property, options: VerifyOptions, lemmas: Lem
         # no exact value shown: the highest run brackets it where a bound just above it is proved
         # (5000592: the composition proves 11/3 + 1.8e-9, the run reaches 3.6e-18 below it)
         bracket = _run_bracket(model, prop, options, lemmas, budget, sign, objective, found[0], found[1])
-        if bracket is not None:
-            return bracket
-    # runs may go higher through sqrt, exp, ... (values simulate.extreme skips): bracket the highest
-    near = _inexact_extreme(model, cond, objective, 2 * options.depth, min(RUN_SECONDS, max(0.0, budget.left() / 4)),
-                            options.seed) if budget.left() > 0 else None
-    if near is not None and (found is None or near[0] > found[0]):
-        val, inputs = near
-        bracket = _run_bracket(model, prop, options, lemmas, budget, sign, objective, val - _tolerance(val), inputs)
         if bracket is not None:
             return bracket
     if found is None:
@@ -541,7 +553,92 @@ def _inexact_extreme(model, cond, objective, max_depth, seconds, seed) -> tuple[
     return best
 
 
-def _run_bracket(model, prop, options, lemmas, budget, sign, objective, val, inputs) -> QueryResult | None:
+#: scipy's bounded local searches, in turn: a quasi-Newton one (smooth extremes inside a
+#: range: ``cos`` at -1), then the simplex (kinks and guards' boundaries)
+POLISH_METHODS = (("L-BFGS-B", (("maxfun", 400), ("ftol", 1e-16), ("gtol", 1e-14))),
+                  ("Nelder-Mead", (("maxfev", 400), ("xatol", 1e-13), ("fatol", 1e-16))))
+
+
+def _polish(model: Model, cond: Expr, objective: Expr, best: tuple[Fraction, list[dict]],
+            seconds: float) -> tuple[Fraction, list[dict]]:
+    """The run ``best`` (its value, its inputs) with its last step's inputs moved by a
+    bounded local search (scipy's bounded local searches, :data:`POLISH_METHODS`) where that
+    raises the objective. It only proposes inputs: the value returned is the exact
+    semantics' (60-digit) value of the run's last step, and
+    :func:`_run_bracket` and :func:`_run_near` replay the run (and a proof bounds every step)
+    before anything is reported.
+    A bracket needs a run within :func:`_tolerance` of the extreme (1e-9 relative),
+    which random runs on a grid of 1000 steps seldom come near (7000252: ``cos(s2 / (s1 +
+    0.5 + 1e-9))`` is -1 at ``s2 = π (0.5 + 1e-9)`` only)."""
+    import time
+
+    import numpy as np
+    from scipy.optimize import minimize  # type: ignore[import-untyped]
+    _v0, inputs = best
+    elements = [el for el in model.signal_elements if el.lo < el.hi]
+    if not inputs or not elements or seconds <= 0:
+        return best
+    t_end = time.monotonic() + seconds
+    last = inputs[-1]
+    top: list[tuple[Fraction, list[dict]]] = [best]
+
+    class _Out(Exception):
+        pass
+
+    def run_at(x) -> list[dict]:
+        sv = dict(last)
+        for el, xi in zip(elements, x):
+            sv[el.key] = min(max(Fraction(float(xi)), el.lo), el.hi)
+        return inputs[:-1] + [sv]
+
+    it = witness.exact_interpreter(model)
+    for sv in inputs[:-1]:  # the prefix is replayed once; each trial is one step from its state
+        r, _why = witness.step_or_error(it, sv)
+        if r is None or witness.env_violations(r):
+            return best
+    before = it.state()
+
+    def last_value(sv: dict) -> Fraction | None:
+        it.set_state(before)
+        r, _why = witness.step_or_error(it, sv)
+        if r is None or witness.env_violations(r):
+            return None
+        try:
+            v = it.evaluate(objective) if it.evaluate(cond) else None
+        except witness.UNDEFINED:
+            return None
+        return Fraction(v) if isinstance(v, (int, Fraction)) and not isinstance(v, bool) else None
+
+    def loss(x) -> float:
+        if time.monotonic() >= t_end:
+            raise _Out
+        trial = run_at(x)
+        got = last_value(trial[-1])
+        if got is None:  # an input the environment refuses, an undefined step, φ false: no value
+            return math.inf
+        if got > top[0][0]:
+            top[0] = (got, trial)
+        try:
+            return -float(got)
+        except OverflowError:
+            return -math.inf if got > 0 else math.inf
+
+    box = [(float(el.lo), float(el.hi)) for el in elements]
+    for method, opts in POLISH_METHODS:  # each from the best point so far
+        x0 = np.array([float(top[0][1][-1][el.key]) for el in elements])
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # (scipy's notes on a non-smooth objective)
+                minimize(loss, x0, method=method, bounds=box, options=dict(opts))
+        except _Out:
+            break
+        except (ArithmeticError, ValueError):
+            continue
+    return top[0]
+
+
+def _run_bracket(model, prop, options, lemmas, budget, sign, objective, val, inputs, share: float = 0.5
+                 ) -> QueryResult | None:
     """A run (``inputs``, replayed: its last step has the objective above ``val``) reaches a
     value that depends on ``sqrt``, ``exp``, ... (no exact rational): bracket it. The bound
     ``v`` just above the run's value (by :func:`_tolerance`) is proved for every step,
@@ -555,10 +652,12 @@ def _run_bracket(model, prop, options, lemmas, budget, sign, objective, val, inp
     approx = simulate._end_value(model, cond, objective, inputs)
     if approx is None or budget.left() <= 0:
         return None
-    top = approx + _tolerance(approx)
+    # the simplest rational just above it: a bound of 90 digits (the 60-digit value plus the
+    # tolerance) slows the proof down (7000577: k-induction timed out on one)
+    top = _simplest(approx + _tolerance(approx) / 2, approx + _tolerance(approx))
     bound = _imply(cond, _cmp("<=" if sign > 0 else ">=", e, top * sign))
     r = _decide(model, Property("A[]", bound, f"A[] {to_text(bound)}"), options, lemmas,
-                budget.capped(budget.left() / 2))
+                budget.capped(budget.left() * share))
     if r.verdict != Verdict.PROVED:
         return None
     a = min(_reached(model, cond, objective, inputs, val), top)
@@ -611,11 +710,36 @@ def _unproved(prop, budget, sign, v, attained, why) -> QueryResult:
     word = "sup" if sign > 0 else "inf"
     rel = ">=" if sign > 0 else "<="
     reached = "reached" if attained else "approached"
-    return _result(prop, Verdict.UNKNOWN, "optimize", budget, f"{word} {rel} {_fmt(v)} ({reached}); {why}")
+    return _result(prop, Verdict.UNKNOWN, "optimize", budget, f"{word} {rel} {_fmt_below(v, sign)} ({reached}); {why}")
+
+
+def _fmt_below(v: Fraction, sign: int) -> str:
+    """:func:`_fmt` of ``v`` on its safe side: not above it where ``sign`` is 1 (a value
+    reached: ``sup >= ...``; 7000444's ``2 - 2**-28`` is not ``sup >= 2``), not below it
+    where ``sign`` is -1 (``inf <= ...`` reached, ``sup <= ...`` proved)."""
+    text = _fmt(v)
+    try:
+        shown = Fraction(text)
+    except ValueError:
+        return text
+    if (shown - v) * sign <= 0:
+        return text
+    ctx = decimal.Context(prec=7, rounding=decimal.ROUND_FLOOR if sign > 0 else decimal.ROUND_CEILING)
+    return str(ctx.divide(decimal.Decimal(v.numerator), decimal.Decimal(v.denominator)))
+
+
+LEMMA_DENOMINATOR = 10 ** 20  # an optimum's denominator beyond this: of the transcendental lemmas' constants
 
 
 def _tighten(model, prop, options, lemmas, budget, ex, sign, v, attained, depth, engine) -> QueryResult:
     word = "sup" if sign > 0 else "inf"
+    if attained and ex is not None and ex.u.approximated and v.denominator > LEMMA_DENOMINATOR:
+        # a value of the 40-digit bounds of exp, cos, ... (7000184: ``exp(s2)`` at ``s2 = -5``):
+        # no step has it exactly, and the solver's witnesses of it go through the over-
+        # approximation (a spurious one took 11 s); a run at the point brackets it
+        ran = _bracket_by_runs(model, prop, options, budget, sign, v, engine)
+        if ran is not None:
+            return ran
     if attained:
         op = ">=" if sign > 0 else "<="
         goal = _and(prop.body, _cmp(op, prop.target, v))
@@ -628,8 +752,8 @@ def _tighten(model, prop, options, lemmas, budget, ex, sign, v, attained, depth,
         if closer is not None:
             return closer
         return _result(prop, Verdict.UNKNOWN, "optimize", budget,
-                       f"{word} {'<=' if sign > 0 else '>='} {_fmt(v)} proved; no replayed step attains it "
-                       f"({w.reason or w.verdict.value})")
+                       f"{word} {'<=' if sign > 0 else '>='} {_fmt_below(v, -sign)} proved; no replayed step "
+                       f"attains it ({w.reason or w.verdict.value})")
     if ex.tight(depth, v * sign, budget):
         return _result(prop, Verdict.PROVED, f"optimize + {engine}", budget, value=v, attained=False,
                        details={"tight": f"approached at step {depth}, never reached"})
@@ -637,7 +761,7 @@ def _tighten(model, prop, options, lemmas, budget, ex, sign, v, attained, depth,
     if closer is not None:
         return closer
     return _result(prop, Verdict.UNKNOWN, "optimize", budget,
-                   f"{word} {'<' if sign > 0 else '>'} {_fmt(v)} proved, but not shown tight")
+                   f"{word} {'<' if sign > 0 else '>'} {_fmt_below(v, -sign)} proved, but not shown tight")
 
 
 BRACKET_REL = Fraction(1, 10 ** 9)  # a bracket this narrow (relative; or 1 ulp of float64) is an answer
@@ -689,16 +813,60 @@ def _bracket(model, prop, options, lemmas, budget, sign, v, engine) -> QueryResu
     the witness' last step where it is rational; where it depends on ``sqrt``, ``exp``, ...
     (60-digit rationals in the exact semantics) the lower of two precisions' values less a
     margin, never below what the witness checked. Both ends are then rounded outward to
-    float64 numbers (:func:`_bracketed`)."""
+    float64 numbers (:func:`_bracketed`). The witness is first sought among runs of the
+    exact semantics (:func:`_bracket_by_runs`), then by the solver."""
     near = v - sign * _tolerance(v)
     goal = _and(prop.body, _cmp(">=" if sign > 0 else "<=", prop.target, near))
+    objective = prop.target if sign > 0 else Unary("-", prop.target, ty=prop.target.ty)
+    ran = _bracket_by_runs(model, prop, options, budget, sign, v, engine)
+    if ran is not None:
+        return ran
     w = _decide(model, Property("E<>", goal, f"E<> {to_text(goal)}"), options, lemmas, budget)
     if w.verdict != Verdict.REACHABLE or w.trace is None:
         return None
-    objective = prop.target if sign > 0 else Unary("-", prop.target, ty=prop.target.ty)
     a = _reached(model, prop.body, objective, [st.signal_dict() for st in w.trace.steps], near * sign)
     a = min(a, v * sign) * sign  # the witness reaches a; nothing goes beyond v (proved)
     return _bracketed(prop, budget, f"optimize + {engine} (bracket)", sign, v, a, w.trace)
+
+
+def _bracket_by_runs(model, prop, options, budget, sign, v, engine) -> QueryResult | None:
+    """:func:`_bracket`'s witness from runs (:func:`_run_near`), with no solver call: the
+    bracket where the polished run replays within :func:`_tolerance` of the proved ``v``;
+    None otherwise."""
+    near = v - sign * _tolerance(v)
+    goal = _and(prop.body, _cmp(">=" if sign > 0 else "<=", prop.target, near))
+    objective = prop.target if sign > 0 else Unary("-", prop.target, ty=prop.target.ty)
+    ran = _run_near(model, prop, options, budget, objective)
+    if ran is None or ran[0] < near * sign:
+        return None
+    w = witness.replay(model, goal, "E<>", ran[1])
+    if not w.ok:  # (undecided at 60 digits, or a replay that disagrees: the solver's search decides)
+        return None
+    trace = witness.to_trace(model, f"E<> {to_text(goal)}", w.steps)
+    a = _reached(model, prop.body, objective, [st.signal_dict() for st in trace.steps], near * sign)
+    a = min(a, v * sign) * sign
+    return _bracketed(prop, budget, f"optimize + {engine} + simulation (bracket)", sign, v, a, trace)
+
+
+NEAR_SECONDS = 1.5  # [s] at most, of simulated (and polished) runs looking for a step near a proved bound
+
+
+def _run_near(model: Model, prop: Property, options: VerifyOptions, budget: Budget, objective: Expr
+              ) -> tuple[Fraction, list[dict]] | None:
+    """The highest run the exact semantics reaches (:func:`_inexact_extreme`), polished
+    (:func:`_polish`): its objective value (60 digits) and its inputs; None where no run
+    has φ. Tried before the solver's witness search: near a bound of ``cos``, ``exp``, ...
+    the solver's witnesses go through the over-approximation and seldom replay
+    (7000252: ``cos`` is -1 at ``π (0.5 + 1e-9)`` only, and each BMC witness is spurious),
+    while a run polished by the exact semantics comes within 1e-12 of it. Only a proof
+    and a replay (:func:`_bracket`, :func:`_run_bracket`) make it an answer."""
+    seconds = min(NEAR_SECONDS, budget.left() / 4)
+    if options.semantics == "float64" or seconds <= 0.05:
+        return None
+    found = _inexact_extreme(model, prop.body, objective, 2 * options.depth, seconds / 2, options.seed)
+    if found is None:
+        return None
+    return _polish(model, prop.body, objective, found, seconds / 2)
 
 
 def _bracketed(prop, budget, engine, sign, proved: Fraction, reached: Fraction, trace) -> QueryResult:

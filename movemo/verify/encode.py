@@ -69,6 +69,7 @@ from movemo.step import AdvanceClocks, Combined, RewardOf, Rewards, StepWalker, 
 from movemo.trace import Step
 from movemo.verify import transcend
 from movemo.verify.cone import Cone, cone_of, total_in_cone
+from movemo.verify.implied import implied_ranges
 
 __all__ = ["Encoder", "StateVars", "StepTerms", "Unrolling", "ReadStep", "Division", "value_of",
            "q", "EXP_OVERFLOW", "as_float64", "rounding_bound"]
@@ -510,12 +511,16 @@ class Encoder:
         linear: abstract nonlinear terms by fresh reals (for Spacer).
         tag: a prefix for Z3 names, so that several unrollings can share a solver.
         float64: encode the float64 monitor (see the module doc), not the reals.
+        implied: over the reals, bound the step inputs by the ranges the cone's assumptions
+            imply (:mod:`movemo.verify.implied`), not only the declared ones. Valid only where
+            the step's :meth:`environment` is asserted with its constraints: a solver that
+            asserts the constraints under the declared ranges alone passes ``False``.
     """
 
     _ids = itertools.count()
 
     def __init__(self, model: Model, cone: Cone | None = None, linear: bool = False, tag: str = "",
-                 float64: bool = False):
+                 float64: bool = False, implied: bool = True):
         self.model = model
         self.float64 = float64
         self.cone = cone or cone_of(model, (), everything=True)
@@ -528,6 +533,9 @@ class Encoder:
         self.clocks = [c for c in model.clocks if c in self.cone.clocks]
         self.elements = [el for el in model.signal_elements if el.key in self.cone.signals]
         self.assumptions = [model.assumptions[i] for i in self.cone.assumptions]
+        # reals: key -> the range the cone's assumptions imply (float64 ones may hold where the real ones do not)
+        self.implied: Mapping[str, tuple[Fraction, Fraction]] = (
+            implied_ranges(model, self.cone.assumptions) if implied and not float64 and self.assumptions else {})
         self.reward_order = [n for n in model.reward_order if n in self.cone.automata]
         self.total_in_cone = total_in_cone(model, self.cone)
         self.program = model.program
@@ -563,7 +571,7 @@ class Encoder:
         """Signal symbols of step k (flat keys)."""
         out = {el.key: z3.Real(self._name(f"{el.key}@{k}")) for el in self.elements}
         for el in self.elements:  # (the environment keeps them there; reals: for _closed_bound)
-            self.note_interval(out[el.key], *self.signal_range(el))
+            self.note_interval(out[el.key], *self.implied.get(el.key, self.signal_range(el)))
         return out
 
     def initial_state(self) -> StateVars:
@@ -897,9 +905,27 @@ class Encoder:
         values at the ends to 40 digits, rounded outward, as a fact and as ``y``'s interval
         (so an expression over it is bounded too); for cos and sin the ends' values and
         the extremes (+-1) whose points may lie inside (``cos(s - 2.5)`` for s in [0, 1e-9]
-        is within 1e-9 of cos(2.5), where the Taylor lemmas allow [-0.5, -0.9]).
+        is within 1e-9 of cos(2.5), where the Taylor lemmas allow [-0.5, -0.9]). Where
+        the whole interval bounds nothing (unbounded, or cos/sin's [-1, 1]), the bounds
+        under each branch of a defined ``If`` in it (:meth:`_branch_bounds`).
         None where there is none to give."""
-        iv = None if self.float64 else self.interval(a)  # (float64: intervals from lemmas too)
+        if self.float64:  # (float64: intervals from lemmas too)
+            return None
+        hull = self._value_hull(fn, self.interval(a))
+        if hull is None:
+            return self._branch_bounds(fn, a, y)
+        lo, hi = hull
+        self.note_interval(y, lo, hi)
+        fact = z3.And(y >= q(lo), y <= q(hi))
+        if fn in transcend.PERIODIC and lo <= -1 and hi >= 1:  # the hull says nothing: per branch, perhaps
+            split = self._branch_bounds(fn, a, y)
+            return fact if split is None else z3.And(fact, split)
+        return fact
+
+    @staticmethod
+    def _value_hull(fn: str, iv) -> tuple[Fraction, Fraction] | None:
+        """An interval holding ``fn`` over the argument interval ``iv`` (see
+        :meth:`_closed_bound`), or None."""
         if iv is None or not (fn in transcend.MONOTONE or iv[0] == iv[1] or fn in transcend.PERIODIC):
             return None
         if (fn == "sqrt" and iv[0] < 0) or (fn == "exp" and iv[1] > transcend.EXP_PIN_MAX):
@@ -911,19 +937,37 @@ class Encoder:
         else:
             ends = sorted(transcend._mp(fn, v)[0] for v in iv)
         eps = max(Fraction(1), abs(ends[0]), abs(ends[-1])) * Fraction(1, 10 ** 40)
-        lo, hi = ends[0] - eps, ends[-1] + eps
-        self.note_interval(y, lo, hi)
-        return z3.And(y >= q(lo), y <= q(hi))
+        return ends[0] - eps, ends[-1] + eps
+
+    def _branch_bounds(self, fn: str, a, y):
+        """Where the argument's interval bounds nothing, the interval under each branch
+        of the first defined symbol in it whose definition is an ``If`` chain (a
+        location's reward: ``sin(s + A.reward)`` with A's rewards 8.2 and 0.1 spans
+        [0.1, 8.3] and gets [-1, 1], though in each location it lies in a point):
+        ``path_i => y in fn(interval(a[sym := value_i]))``. Sound: the definition
+        ``sym == If(...)`` is a constraint, so on path i ``a`` equals the substituted
+        term. None where no branch is bounded."""
+        found = _defined_ite(a, self._defs)
+        if found is None:
+            return None
+        sym, value = found
+        facts = []
+        for path, leaf in _ite_leaves(value, (), BRANCH_LEAVES):
+            hull = self._value_hull(fn, self.interval(z3.substitute(a, (sym, leaf))))
+            if hull is not None and not (fn in transcend.PERIODIC and hull[0] <= -1 and hull[1] >= 1):
+                facts.append(z3.Implies(z3.And(*path), z3.And(y >= q(hull[0]), y <= q(hull[1]))))
+        return z3.And(*facts) if facts else None
 
     # -- one step ---------------------------------------------------------------------
     def environment(self, sig, prev, divisions: list | None = None,
                     step: StepTerms | None = None) -> list:
-        """Signal ranges and ``assume`` of one step; the assumptions' divisions are
+        """Signal ranges (with those the assumptions imply) and ``assume`` of one step; the assumptions' divisions are
         appended to ``divisions`` (a step's list: the reference semantics checks the
         assumptions first, and one that divides by zero is a model error too). An
         assumption encoded through an over-approximation (``s == sin(v)``) marks ``step``
         approximated: a candidate through it may break the real assumption."""
         out = self.ranges(sig)
+        out += [z3.And(sig[k] >= q(lo), sig[k] <= q(hi)) for k, (lo, hi) in self.implied.items() if k in sig]
         terms, st = self.assumption_terms(sig, prev)
         out += terms + st.constraints
         if divisions is not None:
@@ -1068,6 +1112,46 @@ class Encoder:
             for key, t in st.sig.items():
                 out.append(t == q(Fraction(flat[key])))
         return out
+
+
+#: the most branches of an ``If`` chain that :meth:`Encoder._branch_bounds` splits on
+BRANCH_LEAVES = 8
+
+
+def _defined_ite(t, defs: dict, limit: int = 200):
+    """The first symbol in ``t`` (a few hundred nodes at most) defined as an ``If``, with
+    its definition; None if there is none."""
+    todo, seen = [t], 0
+    while todo and seen < limit:
+        n = todo.pop()
+        seen += 1
+        if z3.is_const(n):
+            d = defs.get(n.get_id())
+            if d is not None and z3.is_app_of(d[1], z3.Z3_OP_ITE):
+                return d
+        elif z3.is_app(n):
+            todo.extend(n.children())
+    return None
+
+
+def _ite_leaves(t, path: tuple, limit: int) -> list:
+    """``(conditions, leaf)`` for the leaves of an ``If`` tree (the whole term as one
+    leaf when it has more than ``limit``: nested ``If`` in both branches of a DAG would
+    otherwise be enumerated in exponential time)."""
+    out: list = []
+    todo = [(path, t)]
+    while todo:
+        p, n = todo.pop()
+        if not z3.is_app_of(n, z3.Z3_OP_ITE):
+            out.append((p, n))
+            if len(out) > limit:
+                return [(path, t)]
+            continue
+        c, a, b = n.children()
+        todo += [(p + (z3.Not(c),), b), (p + (c,), a)]
+        if len(todo) > limit:
+            return [(path, t)]
+    return out
 
 
 class _Step(StepWalker):

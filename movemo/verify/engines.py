@@ -49,13 +49,13 @@ from typing import Any
 
 import z3
 
-from movemo.lang.expr import Binary, Call, Expr, Num, Unary, iter_nodes
+from movemo.lang.expr import Binary, Call, Expr, Num, Unary, iter_nodes, reads
 from movemo.lang.model import Model
 from movemo.lang.properties import Property
 from movemo.verify import witness
 from movemo.verify.cone import cone_of, with_environment
 from movemo.verify.encode import Encoder, StateVars, q, value_of
-from movemo.verify.invariants import Candidate, lemma_terms
+from movemo.verify.invariants import Candidate, candidate_terms, grid_lemmas, lemma_terms
 from movemo.verify.results import InternalError, QueryResult, Verdict, VerifyOptions
 
 __all__ = ["check_property", "Budget", "Lemmas"]
@@ -397,6 +397,43 @@ def _kind0_defined(search: _Search) -> bool:
     return False
 
 
+KIND0_GRID_TRY = 1.0  # [s] at most, for k = 0 with the grid lemmas (see _kind0_grid)
+
+
+def _kind0_grid(search: _Search) -> bool:
+    """k-induction with k = 0 again, with the kept ``grid`` lemmas of the cone's clocks
+    too (a clock is a whole multiple of ``dt``: :func:`movemo.verify.invariants._grid_candidates`),
+    where there are any: ``A[] c != 199.999999999`` at ``dt = 0.05`` holds because no
+    whole number of steps gets there, which no bound says. A try of its own, on a solver
+    of its own, since integrality can make a nonlinear query's solver give up."""
+    lemmas = search.lemmas
+    if search.float64 or lemmas.semantics != "reals" or search.budget.left() <= 0:
+        return False
+    clocks = reads(search.prop.body).clocks  # (what a grid decides: the query's own comparisons of clocks)
+    grid = [c for c in grid_lemmas(search.model, list(lemmas.candidates), lemmas.keep) if c.name in clocks]
+    if not grid:
+        return False
+    enc = search.encoder(search.enc.cone, tag="kindgrid")
+    grid = [c for c in grid if c.fits(enc)]
+    if not grid:
+        return False
+    solver = search.solver()
+    pre = enc.arbitrary_state("grid")
+    solver.add(enc.well_formed(pre))
+    solver.add(lemma_terms(enc, list(lemmas.candidates), lemmas.keep, pre))
+    solver.add(candidate_terms(enc, grid, pre))
+    st = enc.step(pre, 1)
+    solver.add(st.constraints)
+    solver.add(st.environment)
+    inv, side = search.inv(enc, st)
+    solver.add(side)
+    res = _check(solver, search.budget.capped(min(KIND0_GRID_TRY, search.budget.left() / 4)), z3.Not(inv))
+    if res == z3.unsat:
+        search.details["grid"] = "induction with the clocks on the grid of dt"
+        return True
+    return False
+
+
 class _KindBase:
     """An arbitrary lemma state and one step from it (k-induction with k = 0)."""
 
@@ -506,7 +543,8 @@ class _BMC:
             solver.add([z3.Not(d.condition) for d in st.divisions[before:] if d.undefined])
             goal = z3.Not(inv)
             res = _check(solver, budget, goal)
-            for _ in range(4):  # refine the over-approximation at the spurious points, then retry
+            refine_end = time.monotonic() + max(0.0, budget.left()) * REFINE_SHARE
+            for rnd in range(REFINE_ROUNDS + 1):  # refine at the spurious points, then retry
                 if res != z3.sat:
                     break
                 m = solver.model()
@@ -523,10 +561,14 @@ class _BMC:
                 if out is not None:
                     return out
                 exact = enc.exact_points(m)  # rational inputs meet `x * exp(w) == c` only at w == 0
-                if exact and _check(solver, budget.capped(RATIONALIZE), goal, *exact) == z3.sat:
-                    out = _bmc_found(s, base.u, solver.model(), depth)
+                for em in _exact_models(solver, budget.capped(RATIONALIZE), goal, exact):
+                    out = _bmc_found(s, base.u, em, depth)
                     if out is not None:
                         return out
+                # the model after the last refinement is replayed too; past the first
+                # REFINE_MIN rounds, more only while they took little of the time left
+                if rnd == REFINE_ROUNDS or (rnd >= REFINE_MIN and time.monotonic() > refine_end):
+                    break
                 pins = enc.pin_transcendental(m)
                 if not pins:
                     break
@@ -550,6 +592,30 @@ class _BMC:
             s.bmc_depth_done = depth
         self.invs.append(inv)
         return None
+
+
+#: refinements of a spurious BMC goal: at least REFINE_MIN, up to REFINE_ROUNDS while the
+#: refinement has taken under REFINE_SHARE of the query's time left (a pin moves the
+#: solver's point a little each round: most converge within a few more)
+REFINE_MIN = 4
+REFINE_ROUNDS = 10
+REFINE_SHARE = 0.25
+
+
+def _exact_models(solver, budget: Budget, goal, exact: list):
+    """Models of ``goal`` under the exact points of :meth:`Encoder.exact_points`: all of
+    them at once, and where they conflict (``exp(s) * cos(1 / s)`` cannot have both
+    arguments 0) each one alone, the usual case of a goal such as ``r + exp(w) == 10``
+    that needs one function's value rational. Assumptions only, never facts: each
+    model is replayed before it is believed."""
+    tries = [exact] + ([[e] for e in exact] if len(exact) > 1 else [])
+    for assumption in tries:
+        if not assumption or budget.left() <= 0:
+            return
+        if _check(solver, budget, goal, *assumption) == z3.sat:
+            yield solver.model()
+            if assumption is exact:
+                return
 
 
 def _rationals_near(v: Fraction) -> list[Fraction]:
@@ -783,6 +849,12 @@ SIM_AFTER = 2.0        # [s] ... and so does a query that has run this long
 SIM_DEPTH = 3          # simulated runs are up to this many times the BMC depth long
 
 
+#: a found run longer than this [steps] is reported as the replay confirmed it, neither
+#: shortened nor nicened (a long periodic run of 5,000 steps took 2.8 s to replay, and
+#: each of the two took longer than its budget: 9 s in all, past the query's timeout)
+PLAIN_TRACE = 1000
+
+
 def _trace_result(search: _Search, inputs: list[dict], engine: str) -> QueryResult | None:
     """A found run (exact, flat inputs): replayed, nicened, made a trace (float64: None
     where the monitor's semantics does not show it)."""
@@ -794,6 +866,11 @@ def _trace_result(search: _Search, inputs: list[dict], engine: str) -> QueryResu
         return None
     if not r.ok:
         raise InternalError(f"{engine} trace for {prop.text!r} does not replay: {r.reason}")
+    verdict = Verdict.VIOLATED if prop.kind == "A[]" else Verdict.REACHABLE
+    if len(r.steps) > PLAIN_TRACE:  # (shortening and nicening replay it again and again: seconds each)
+        return QueryResult(prop.text, prop.line, verdict, engine, search.budget.elapsed(), None,
+                           witness.to_trace(model, prop.text, r.steps), prop.description,
+                           tuple(search.details.items()))
     inputs = witness.shorten(model, prop.body, prop.kind, inputs[:len(r.steps)],
                              budget=min(0.5, max(0.05, search.full_budget.left() / 4)))
     keys = {el.key for el in model.signal_elements}
@@ -802,7 +879,6 @@ def _trace_result(search: _Search, inputs: list[dict], engine: str) -> QueryResu
     r2 = witness.replay(model, prop.body, prop.kind, nice)
     if not r2.ok:
         raise InternalError(f"nicened trace for {prop.text!r} does not replay: {r2.reason}")
-    verdict = Verdict.VIOLATED if prop.kind == "A[]" else Verdict.REACHABLE
     return QueryResult(prop.text, prop.line, verdict, engine, search.budget.elapsed(), None,
                        witness.to_trace(model, prop.text, r2.steps), prop.description,
                        tuple(search.details.items()))
@@ -830,7 +906,8 @@ def _simulate(search: _Search, seconds: float, early: bool = False,
                                               SIM_DEPTH * search.options.depth, search.pools,
                                               seed=search.options.seed + 1)
     if search.falsifier.deep and not early:  # a target thousands of steps deep: runs need the time
-        seconds = min(max(seconds, min(SIM_DEEP, search.budget.left() / 3)), search.full_budget.left())
+        deep = max(min(SIM_DEEP, search.budget.left() / 3), SIM_DEEP_SHARE * search.budget.left())
+        seconds = min(max(seconds, deep), search.full_budget.left())
     search.sim_seeds += 1
     if not early:
         search.sim_runs += 1
@@ -844,7 +921,10 @@ def _simulate(search: _Search, seconds: float, early: bool = False,
 SIM_FINAL_LONG = 0.5   # the long runs' share (at least) of the last try before ``unknown``
 SIM_DEEP = 4.0         # [s] at least (and a third of the budget left), for a try after the solvers
 #                        started, where the query or the model compares a clock or counter with a
-#                        constant far beyond the simulated depth (simulate.deep_target)
+#                        constant far beyond the simulated depth (simulate.deep_target) ...
+SIM_DEEP_SHARE = 0.4   # ... or this share of the budget left, if more: BMC does not get that deep, and
+#                        a clock compared with 1000 at dt = 0.2 needs one run of 5,000 steps (1.5 s) with
+#                        an input that never resets it (fuzz seed 7000297: found after 4 to 6 s of runs)
 
 
 SIM_EARLY = 0.5        # [s] at most (and a tenth of the budget), for the simulation of an E<> query
@@ -861,13 +941,24 @@ def _simulate_early(search: _Search) -> QueryResult | None:
     return _simulate(search, min(SIM_EARLY, search.budget.left() / 10), early=True)
 
 
+def _deep(search: _Search) -> bool:
+    """Whether the query compares a clock or counter with a constant far beyond the
+    simulated depth (:func:`movemo.verify.simulate.deep_target`)."""
+    from movemo.verify import simulate
+
+    if search.falsifier is not None:
+        return bool(search.falsifier.deep)
+    return simulate.deep_target(search.model, search.prop.body, SIM_DEPTH * search.options.depth)
+
+
 def _bmc_next(search: _Search, bmc: _BMC, use_sim: bool) -> QueryResult | None:
     """The next BMC depth, with the simulation tried once when BMC gets slow: after
-    :data:`SIM_AFTER` of the query, or when one depth takes longer than
+    :data:`SIM_AFTER` of the query (at once for a deep target), or when one depth takes longer than
     :data:`SIM_STALL` (that depth is then retried with the whole budget; a depth that
     times out even so ends BMC)."""
     first = use_sim and search.sim_runs == 0
-    if first and search.budget.elapsed() > SIM_AFTER:
+    # a deep target (simulate.deep_target) is out of BMC's reach: the runs go first
+    if first and (search.budget.elapsed() > SIM_AFTER or _deep(search)):
         found = _simulate(search, min(SIM_STALL, search.budget.left() / 4))
         if found is not None:
             return found
@@ -1074,6 +1165,8 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
         if found is not None:
             return found
     if use_kind and not kind0_done and _kind0(search):
+        return _proved(search, "k-induction")
+    if use_kind and _kind0_grid(search):
         return _proved(search, "k-induction")
     if use_kind and _kind0_environment(search):
         return _proved(search, "k-induction")

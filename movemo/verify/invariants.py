@@ -12,6 +12,12 @@ make a proof unsound. Kinds of candidates:
   out the edges whose guards the intervals rule out; and ``c >= 0`` for every clock
   whose lower bound it lost all the same, the initial value as a bound for every
   numeric variable whose bound on that side it lost;
+- ``interval`` too: bounds from an interval analysis of whole steps widened to thresholds
+  (:func:`sequential_intervals`), where the analysis above has none (a clock halved or
+  reset on every step stays small, which ``c + dt`` joined on its own never shows);
+- ``grid``: a clock that is always a whole multiple of ``dt`` (every update that may run
+  sets it to one or adds one), proved from the kept ``A.l => false`` facts rather than
+  by Houdini's solver and used only by a k-induction try of its own (:func:`grid_lemmas`);
 - ``locfact``: what a location implies about the guards leading into it and keeping
   it there, ``started && Auto.Loc => atom`` with the atom read on the post-state
   (signals of the step that entered or kept the location); ``Auto.Loc => false`` for
@@ -43,6 +49,7 @@ from movemo.lang.expr import (
     AutoReward,
     Binary,
     BoolLit,
+    Clock,
     Expr,
     ExprWalker,
     Num,
@@ -59,7 +66,7 @@ from movemo.step import AdvanceClocks, Combined, Rewards, StepWalker, Switch
 from movemo.verify.cone import cone_of
 from movemo.verify.encode import Encoder, StateVars, StepTerms, _Env, _ToZ3, q
 
-__all__ = ["Candidate", "candidates", "houdini", "lemma_groups", "lemma_terms", "candidate_terms",
+__all__ = ["Candidate", "candidates", "houdini", "lemma_groups", "lemma_terms", "grid_lemmas", "candidate_terms",
            "prepare_lemma_terms", "intervals", "DeadlineReached"]
 
 
@@ -74,7 +81,7 @@ def _check_time(t_end: float | None) -> None:
 
 @dataclass(frozen=True)
 class Candidate:
-    kind: str                      # "range" | "interval" | "locfact" | "init" | "const"
+    kind: str                      # "range" | "interval" | "locfact" | "init" | "const" | "grid"
     text: str
     name: str | None = None        # variable or clock (range/interval)
     lo: Fraction | None = None
@@ -106,6 +113,9 @@ class Candidate:
             assert self.name is not None and bound is not None  # set for these kinds
             t = s.vars[self.name] if self.name in s.vars else s.clocks[self.name]
             return t >= q(bound) if self.lo is not None else t <= q(bound)
+        if self.kind == "grid":  # a clock on the grid of dt: c / dt is an integer
+            assert self.name is not None and self.lo is not None
+            return z3.IsInt(s.clocks[self.name] / q(self.lo))
         if self.kind == "const":  # a boolean variable keeps its value
             assert self.name is not None
             return s.vars[self.name] == z3.BoolVal(self.polarity)
@@ -339,6 +349,117 @@ class _IntervalStep(StepWalker):
         """The combined reward is no state either."""
 
 
+def _ladder(model: Model) -> list[Fraction]:
+    """Thresholds for :func:`sequential_intervals`' widening: 0, ``k * 10**e`` (``k`` in
+    1, 2, 5; ``e`` from -3 to 6) and the model's constants, both signs, sorted."""
+    out = {Fraction(0)}
+    for e in range(-3, 7):
+        for k in (1, 2, 5):
+            out.add(Fraction(k) * Fraction(10) ** e)
+    for expr in model.program.expressions():
+        for n in iter_nodes(expr):
+            if isinstance(n, Num) and abs(n.value) <= 10 ** 9:
+                out.add(abs(n.value))
+    return sorted(out | {-v for v in out})
+
+
+def _widen_to(old: tuple, new: tuple, ladder: list[Fraction]) -> tuple:
+    """``new``'s unstable bounds moved out to the next threshold (None past the last)."""
+    lo, hi = new
+    if lo is not None and (old[0] is None or lo < old[0]):
+        lo = next((t for t in reversed(ladder) if t <= lo), None)
+    elif lo is None or old[0] is None:
+        lo = None
+    if hi is not None and (old[1] is None or hi > old[1]):
+        hi = next((t for t in ladder if t >= hi), None)
+    elif hi is None or old[1] is None:
+        hi = None
+    return (lo, hi)
+
+
+def sequential_intervals(model: Model, rounds: int = 12, t_end: float | None = None) -> dict[str, tuple]:
+    """Bounds of the numeric variables and clocks that hold in every reachable state, from
+    an interval analysis of whole steps (the clocks advance, then each automaton takes one
+    of its edges, or none, reading what the earlier ones wrote: SPEC 3) widened to
+    thresholds (:func:`_ladder`); an empty dict where no post-fixpoint is found.
+
+    :func:`intervals` joins each update alone and keeps every clock's ``c + dt``, so it
+    never bounds a clock from above; but a clock halved, or reset, on every step stays
+    small (``c0 = c0 * 0.5`` each step: below ``2 * dt``), and ``c <= 0.2`` is the lemma
+    k-induction needs to prove ``A[] c != 25``. The result is only a candidate source:
+    Houdini proves or drops each bound.
+    """
+    env: dict[str, tuple] = {}
+    for v in model.variables:
+        if v.type != BOOL:
+            env[v.name] = (Fraction(v.init), Fraction(v.init))
+    for c in model.clocks:
+        env[c] = (Fraction(0), Fraction(0))
+    ladder = _ladder(model)
+    for r in range(rounds):
+        step = _SequentialStep(model, env, t_end)
+        step.walk_program(model.program)
+        new = {k: _join(env[k], step.state[k]) for k in env}
+        if new == env:
+            return env
+        if r >= rounds // 2:  # the thresholds did not help: an unstable bound goes
+            new = {k: (None if v[0] != env[k][0] else v[0], None if v[1] != env[k][1] else v[1])
+                   for k, v in new.items()}
+        elif r >= 2:
+            new = {k: _widen_to(env[k], v, ladder) for k, v in new.items()}
+        env = new
+    return {}
+
+
+class _SequentialStep(StepWalker):
+    """One step of :func:`sequential_intervals` from the intervals ``env``: ``state``
+    over-approximates every post-state (each automaton joins its edges' effects, and
+    staying put unless an edge of every location always fires)."""
+
+    def __init__(self, model: Model, env: dict[str, tuple], t_end: float | None):
+        self.model, self.t_end = model, t_end
+        self.state = dict(env)
+
+    def advance_clocks(self, ins: AdvanceClocks) -> None:
+        for c in ins.clocks:
+            lo, hi = self.state[c]
+            self.state[c] = (_add(lo, ins.dt), _add(hi, ins.dt))
+
+    def switch(self, sw: Switch) -> None:
+        _check_time(self.t_end)
+        before = self.state
+        outs: list[dict[str, tuple]] = []
+        stays = len(sw.cases) < len(sw.locations)  # (a location without edges has no case)
+        for case in sw.cases:
+            fired = False
+            for e in case.edges:
+                truth = _truth(self.model, before, e.guard, sw.automaton, case.name)
+                if truth is False:
+                    continue
+                local = dict(before)
+                for u in e.updates:
+                    if u.target in local:  # (a boolean variable has no interval)
+                        local[u.target] = _Interval(self.model, local).walk(u.expr)
+                outs.append(local)
+                if truth is True:
+                    fired = True
+                    break
+            stays = stays or not fired
+        if stays:
+            outs.append(before)
+        joined = dict(outs[0]) if outs else dict(before)
+        for o in outs[1:]:
+            for k in joined:
+                joined[k] = _join(joined[k], o[k])
+        self.state = joined
+
+    def rewards(self, ins: Rewards) -> None:
+        """Rewards are no state."""
+
+    def combined(self, ins: Combined) -> None:
+        """Nor is the combined reward."""
+
+
 _CONST_BOOLS: dict = {}  # per process: id(model) -> (model, {name: value})
 
 
@@ -470,6 +591,14 @@ def _all_candidates(model: Model, t_end: float | None = None) -> list[Candidate]
             # cannot rule out (an edge only a location or another guard disables):
             # Houdini keeps ``c >= 0`` where the model's steps preserve it
             out.append(Candidate("interval", f"{name} >= 0", name=name, lo=Fraction(0)))
+    for name, (lo, hi) in sequential_intervals(model, t_end=t_end).items():
+        # whole-step bounds where the per-update analysis has none (a clock halved or
+        # reset on every step; see sequential_intervals)
+        if lo is not None and env.get(name, (None, None))[0] is None:
+            out.append(Candidate("interval", f"{name} >= {lo}", name=name, lo=lo))
+        if hi is not None and env.get(name, (None, None))[1] is None:
+            out.append(Candidate("interval", f"{name} <= {hi}", name=name, hi=hi))
+    out.extend(_grid_candidates(model, ahead))
     init = {v.name: Fraction(v.init) for v in model.variables if v.type != BOOL}
     for name, (lo, hi) in env.items():
         # a variable that only grows (or only shrinks) from its initial value: the intervals
@@ -495,6 +624,61 @@ def _all_candidates(model: Model, t_end: float | None = None) -> list[Candidate]
     return out
 
 
+def _grid_step(model: Model, clock: str, e: Expr) -> bool:
+    """Whether the update ``clock = e`` keeps ``clock`` a whole multiple of ``dt``:
+    ``e`` is such a constant, or ``clock`` plus or minus one."""
+    def multiple(x: Expr) -> bool:
+        v = _number(x)
+        return v is not None and (v / model.dt).denominator == 1
+
+    if multiple(e):
+        return True
+    if isinstance(e, Binary) and e.op in ("+", "-"):
+        own = isinstance(e.left, Clock) and e.left.name == clock
+        return own and multiple(e.right)
+    return False
+
+
+def _number(e: Expr) -> Fraction | None:
+    if isinstance(e, Unary) and e.op == "-":
+        v = _number(e.arg)
+        return None if v is None else -v
+    return e.value if isinstance(e, Num) else None
+
+
+def _grid_needs(model: Model, clock: str) -> set[tuple[str, str]]:
+    """The locations (automaton, location) with an edge whose update of ``clock`` may
+    take it off the grid of ``dt`` (:func:`_grid_step`)."""
+    out = set()
+    for a in model.automata:
+        for e in a.edges:
+            if any(u.target == clock and not _grid_step(model, clock, u.expr) for u in e.updates):
+                out.add((a.name, e.source))
+    return out
+
+
+def _grid_candidates(model: Model, env: Mapping) -> list[Candidate]:
+    """``c / dt is a whole number`` for each clock whose every update, on the edges from
+    the locations that may be entered, keeps it one: with it, k-induction proves
+    ``A[] c != 199.999999999`` at ``dt = 0.05`` (no whole step count gets there), which
+    no bound on ``c`` decides. Not decided by Houdini's solver (integrality next to
+    nonlinear guards made its rounds time out): see :func:`grid_lemmas`."""
+    if model.dt <= 0:
+        return []
+    dead = {(a.name, loc) for a in model.automata for loc in _unentered(model, env, a)}
+    return [Candidate("grid", f"{c} is a whole multiple of {model.dt}", name=c, lo=model.dt)
+            for c in model.clocks if _grid_needs(model, c) <= dead]
+
+
+def _grid_proved(model: Model, c: Candidate, kept: set[str]) -> bool:
+    """A grid candidate is an invariant (over the reals) where every location with an edge
+    that may move its clock off the grid is proved never entered (``A.l => false`` kept):
+    by induction on the steps, the clock starts at 0, advances by ``dt``, and every
+    update that runs sets it to a multiple of ``dt`` or adds one to it."""
+    assert c.name is not None
+    return all(f"{a}.{loc} => false" in kept for a, loc in _grid_needs(model, c.name))
+
+
 def _unentered(model: Model, env: Mapping, a) -> list[str]:
     """Locations of ``a`` that no path of edges from the initial one enters (edges whose
     guard the intervals ``env`` rule out left out): ``started && a.l => false`` candidates.
@@ -515,13 +699,23 @@ def lemma_terms(enc: Encoder, cands: list[Candidate], keep, s: StateVars) -> lis
     return candidate_terms(enc, [cands[i] for i in keep if cands[i].fits(enc)], s)
 
 
+def grid_lemmas(model: Model, cands: list[Candidate], keep) -> list[Candidate]:
+    """The ``grid`` candidates (a clock is a whole multiple of ``dt``) that Houdini's kept
+    lemmas ``keep`` prove (:func:`_grid_proved`; over the reals only). Not part of
+    ``keep``: integrality next to nonlinear terms can make a solver give up on queries
+    (and on the lemma cache's check) it answers without them, so the engines try them
+    apart (``movemo.verify.engines._kind0_grid``)."""
+    texts = {cands[i].text for i in keep}
+    return [c for c in cands if c.kind == "grid" and _grid_proved(model, c, texts)]
+
+
 _TRANSCENDENTAL = ("cos", "sin", "tanh", "sqrt", "exp")
 _CANON: dict = {}  # per process: (id(model), started?) -> (model, encoder, state, {text: (cand, term)}, atoms)
 
 
 def _substitutable(c: Candidate) -> bool:
     """Its term is a pure function of the state's symbols (no fresh symbols, no side facts)."""
-    if c.kind in ("range", "interval"):
+    if c.kind in ("range", "interval", "grid"):
         return True
     if c.kind != "locfact":
         return False
@@ -646,7 +840,7 @@ def _simulate_filter(model: Model, cands: list[Candidate], steps: int = 150, see
             todo.extend(by_loc.get((a, loc), ()))
         for i in todo:
             c = cands[i]
-            if i in dead or c.kind == "init":
+            if i in dead or c.kind in ("init", "grid"):  # (float64 clocks are off the grid)
                 continue
             try:
                 if c.kind == "locfact":
@@ -680,6 +874,7 @@ def houdini(model: Model, timeout: float = 10.0, seed: int = 0, float64: bool = 
     """
     cands = candidates(model)
     sim_dead = _simulate_filter(model, cands, seed=seed)
+    sim_dead |= {i for i, c in enumerate(cands) if c.kind == "grid"}  # (see grid_lemmas)
     keep: set[int] = set()
     init = {i for i, c in enumerate(cands) if c.kind == "init"}
     for n, (cone, members) in enumerate(lemma_groups(model, cands)):
@@ -741,7 +936,7 @@ def lemma_groups(model: Model, cands: list[Candidate]) -> list[tuple[Any, list[i
 
 def _fits_cone(c: Candidate, cone: Any) -> bool:
     """:meth:`Candidate.fits` for a cone (without an encoder)."""
-    if c.kind in ("range", "interval", "const"):
+    if c.kind in ("range", "interval", "const", "grid"):
         return c.name in cone.variables or c.name in cone.clocks
     if c.kind == "init":
         return True

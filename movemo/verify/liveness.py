@@ -68,7 +68,7 @@ from movemo.lang import expr as ex
 from movemo.lang.expr import At, AutoReward, Binary, Call, Clock, Expr, Num, Pow, TotalReward, Unary, iter_nodes, reads
 from movemo.lang.model import Model
 from movemo.lang.properties import Property
-from movemo.semantics import State, StepResult
+from movemo.semantics import Interpreter, State, StepResult
 from movemo.verify import witness
 from movemo.verify.cone import Cone, _automaton_exprs, cone_of
 from movemo.verify.encode import Encoder, StateVars, q, value_of
@@ -400,8 +400,9 @@ class _LassoSearch:
         self.s.set("timeout", budget.ms())
         return self.s.check(*assumptions)
 
-    def loop(self, budget: Budget):
-        """``(result, found)``: a lasso at the current depth, if any."""
+    def loop(self, budget: Budget, assume: tuple = ()):
+        """``(result, found)``: a lasso at the current depth, if any (under the assumptions
+        ``assume``)."""
         n = self.depth()
         enc, u = self.enc, self.u
         options = []
@@ -417,7 +418,7 @@ class _LassoSearch:
         self.s.push()
         try:
             self.s.add(z3.Or(*[z3.And(pick == k, c) for k, c in options]))
-            res = self._portfolio(budget)
+            res = self._portfolio(budget, *assume)
             if res != z3.sat:
                 return res, None
             m = self.s.model()
@@ -447,9 +448,30 @@ class _LassoSearch:
             trace, why = accept(found)
             if trace is not None:
                 return res, trace, None
+            trace = self._at_exact_points(budget, found, accept)
+            if trace is not None:
+                return z3.sat, trace, None
             if not self.refine(found):
                 break
         return z3.unknown, None, why
+
+    def _at_exact_points(self, budget: Budget, found: _Found, accept):
+        """After a spurious lasso: one short try with the arguments of exp, cos, sin and tanh
+        at 0 (:meth:`Encoder.exact_points`, as assumptions), the one rational point where
+        each is rational, so that the replay can confirm what the solver finds there
+        (fuzz seed 7000195: ``cos(speedX) == track[18]`` holds over rational inputs only
+        at ``speedX = 0``; every lasso near the solver's irrational points was spurious).
+        The accepted trace, or None."""
+        exact = self.enc.exact_points(found.model) if found.model is not None else []
+        if not exact or budget.left() <= 0:
+            return None
+        res, again = self.loop(budget.capped(min(EXACT_POINTS_TRY, budget.left() / 4)), tuple(exact))
+        if res != z3.sat or again is None:
+            return None
+        return accept(again)[0]
+
+
+EXACT_POINTS_TRY = 2.0  # [s] at most, for a lasso search at the exact points (_LassoSearch._at_exact_points)
 
 
 def _state_key(rule: LoopRule, st: State) -> tuple:
@@ -546,15 +568,22 @@ def check_lasso(model: Model, rule: LoopRule, inputs: list[dict], loop_start: in
     results, states, _it, why = _run(model, inputs)
     if why:
         return why, results
-    # evaluate the named expressions step by step (a second run: the interpreter's post-state)
-    it2 = witness.exact_interpreter(model)
+    # evaluate the named expressions step by step (a second run: the interpreter's post-state),
+    # with the error bounds of cos, sin, ... (movemo.balls): the formulas, and the guards taken
+    # on the way, must be decided over the reals, as in witness.replay; a comparison the
+    # 60-digit values cannot decide (`exp(w) * exp(-w) == 1`) shows nothing
+    from movemo.balls import CheckedExactOps, Undecided
+
+    it2 = Interpreter(model, exact=True, ops=CheckedExactOps)
     per_step = []
     for k, sv in enumerate(inputs, 1):
-        it2.step(sv)
         try:
+            it2.step(sv)
             per_step.append({name: it2.evaluate(e) for name, e in values.items()})
         except witness.UNDEFINED as e:  # the query divides by zero there: the lasso shows nothing
             return f"{UNDEFINED_QUERY} at step {k}: {e}", results
+        except Undecided as e:
+            return f"step {k}: not decided over the reals ({e})", results
     n = len(inputs)
     diff = rule.states_equal(states[loop_start - 1], states[n])
     if diff is not None and diff.startswith("clock ") and _clockless(rule).states_equal(states[loop_start - 1],

@@ -38,6 +38,7 @@ import z3
 from movemo.lang.expr import At, Binary, BoolLit, Expr, Num, Var, implies
 from movemo.lang.model import Model
 from movemo.lang.properties import Property
+from movemo.semantics import FloatOps
 from movemo.verify.cone import cone_of, with_environment
 from movemo.verify.encode import Encoder, q, value_of
 from movemo.verify.invariants import lemma_terms
@@ -229,11 +230,25 @@ def _float_overflows(model, inputs: list[dict]) -> bool:
     try:
         for sv in inputs[:-1]:
             it.step(sv)
+        it.ops = it._eval.ops = _OverflowOps  # the last step: an exp overflow raises, even in an assume
         r = it.step(inputs[-1])
     except (OverflowError, ZeroDivisionError, ValueError):
         return True
     values = list(r.rewards.values()) + list(r.variables.values())
     return any(isinstance(v, float) and not math.isfinite(v) for v in values)
+
+
+class _OverflowOps(FloatOps):
+    """The float64 semantics, except that an ``exp`` that overflows raises (as
+    ``math.exp`` does) instead of giving +inf: in an ``assume`` (``s0 / 7.5 == exp(s0)``,
+    fuzz seed 7000126) the comparison with +inf is merely false, and the overflow, a
+    model error of a reached step (docs/verify.md), would go unseen."""
+
+    @staticmethod
+    def fn(name: str, x):
+        if name == "exp":
+            return math.exp(float(x))
+        return FloatOps.fn(name, x)
 
 
 #: refinements of the over-approximated functions before a division candidate is given up
@@ -336,11 +351,11 @@ def _assumption_errors(model: Model, end: float) -> dict[str, Finding]:
     was missed); here only the ranges are asked for. Keyed by :func:`_key`."""
     if not model.assumptions:
         return {}
-    enc = Encoder(model, cone_of(model, (), everything=True), tag="sanity-assume")
+    enc = Encoder(model, cone_of(model, (), everything=True), tag="sanity-assume", implied=False)  # ranges only
     u = enc.unroll(1)
     st = u.steps[0]
     _, env = enc.assumption_terms(st.sig, st.prev)
-    divs = [d for d in env.divisions if d.undefined]
+    divs = list(env.divisions)  # undefined ones, and exp overflows (the float64 semantics raises there too)
     if not divs:
         return {}
     s = z3.Solver()
@@ -354,7 +369,7 @@ def _assumption_errors(model: Model, end: float) -> dict[str, Finding]:
         if key in tried or time.monotonic() > end:
             continue
         tried.add(key)
-        t = _reaching_trace(model, enc, u, s, d.condition, 1, True)
+        t = _reaching_trace(model, enc, u, s, d.condition, 1, d.undefined)
         if t is not None:
             out[key] = Finding("error", _division_kind(d), f"{_at(d.pos, model)}: {d.what} can happen "
                                                            "(reached at step 1)", _at(d.pos, model),

@@ -33,7 +33,7 @@ from movemo.lang.expr import BOOL, COMPARE_OPS, Binary, Expr, Num, Unary, iter_n
 from movemo.lang.model import Model
 from movemo.limits import MAX_TRACE_STEPS
 
-__all__ = ["Pools", "input_pools", "falsify", "Falsifier", "deep_target", "LONG_DEPTH", "LONG_SHARE",
+__all__ = ["Pools", "input_pools", "falsify", "Falsifier", "deep_target", "deep_names", "LONG_DEPTH", "LONG_SHARE",
            "DEEP_SHARE", "extreme", "exact_end_value", "model_error_run"]
 
 ATOM_TIMEOUT = 0.2  # [s] per Z3 question while the pools are built
@@ -225,7 +225,12 @@ LONG_DEPTH = MAX_TRACE_STEPS
 SLICE = 0.1  # [s] one turn of the short and the long runs in :func:`falsify`
 
 
-def _long_runs(model: Model, pools: Pools, t_end: float, rng: random.Random):
+#: a long run that watches names (:func:`deep_names`) stops after this many steps without
+#: a new extreme of one of them, or as many as it took to reach the last one if more
+STALL_STEPS = 256
+
+
+def _long_runs(model: Model, pools: Pools, t_end: float, rng: random.Random, watch: frozenset[str] = frozenset()):
     """Runs that repeat a short cycle of inputs (one to three vectors from the pools) for
     as long as time allows, up to :data:`LONG_DEPTH` steps: a counter or clock that
     must reach a constant (``c == 100`` at ``dt = 1/3``: 300 steps) is reached only by
@@ -234,7 +239,13 @@ def _long_runs(model: Model, pools: Pools, t_end: float, rng: random.Random):
     same point of its cycle (locations, variables, clocks and previous signals: the
     rest of the run repeats what it did) or where the environment refuses an input;
     after each run it yields ``(None, None)`` (a point where :func:`falsify` may switch
-    to the short runs even when every run ends at once)."""
+    to the short runs even when every run ends at once).
+
+    With ``watch`` (the clocks a deep target reads: :func:`deep_names`), a run also
+    stops where none of them has reached a new largest or smallest value for
+    :data:`STALL_STEPS` steps (or for as long as the run took to its last one): a clock
+    its cycle resets every few steps never gets to 1000, and its 10,000 steps would have
+    taken the time of forty runs that may."""
     from movemo.verify import witness
 
     it = witness.exact_interpreter(model)
@@ -243,6 +254,8 @@ def _long_runs(model: Model, pools: Pools, t_end: float, rng: random.Random):
         cycle = [_draw(rng, model, pools, None) for _ in range(rng.choice((1, 1, 2, 3)))]
         seen: set = set()
         inputs: list[dict] = []
+        extremes: dict[str, tuple] = {}
+        record = 0  # the step of the last new extreme of a watched name
         for n in range(LONG_DEPTH):
             sv = cycle[n % len(cycle)]
             r, _why = witness.step_or_error(it, sv)
@@ -255,7 +268,29 @@ def _long_runs(model: Model, pools: Pools, t_end: float, rng: random.Random):
             if key in seen or time.monotonic() >= t_end:
                 break
             seen.add(key)
+            if watch:
+                if _new_extreme(extremes, watch, s):
+                    record = n
+                elif n - record > max(STALL_STEPS, record):
+                    break
         yield None, None
+
+
+def _new_extreme(extremes: dict[str, tuple], watch: frozenset[str], state) -> bool:
+    """Whether a watched clock or variable of ``state`` is above or below every value it
+    had before in this run (``extremes``: name -> (least, largest), updated)."""
+    new = False
+    for name, v in (*state.clocks, *state.variables):
+        if name not in watch or isinstance(v, bool):
+            continue
+        lo_hi = extremes.get(name)
+        if lo_hi is None:
+            extremes[name] = (v, v)
+            new = True
+        elif v < lo_hi[0] or v > lo_hi[1]:
+            extremes[name] = (min(v, lo_hi[0]), max(v, lo_hi[1]))
+            new = True
+    return new
 
 
 def _constant(e: Expr) -> Fraction | None:
@@ -267,22 +302,30 @@ def _constant(e: Expr) -> Fraction | None:
 
 
 def deep_target(model: Model, body: Expr, max_depth: int) -> bool:
-    """Whether the query compares a clock with a constant it passes only after more than
-    ``max_depth`` steps (``c >= 1000`` at ``dt = 0.1``), or an int variable with one a
-    counter bumped once a step passes only that late: a goal that probably only a long
-    periodic run reaches (see :class:`Falsifier`). Only the query's own comparisons
+    """Whether :func:`deep_names` finds any (see there)."""
+    return bool(deep_names(model, body, max_depth))
+
+
+def deep_names(model: Model, body: Expr, max_depth: int) -> frozenset[str]:
+    """The clocks the query compares with a constant they pass only after more than
+    ``max_depth`` steps (``c >= 1000`` at ``dt = 0.1``), and the int variables it compares
+    with one a counter bumped once a step passes only that late: a goal that probably
+    only a long periodic run reaches (see :class:`Falsifier`). Only the query's own comparisons
     count: a model's guard ``c > 1000`` seldom decides a query (fuzz models: a query in
     nine is flagged when the model's count too, one in thirty without)."""
     ints = {v.name for v in model.variables if v.type == "int"}
+    out: set[str] = set()
     for atom in _atoms([body]):
         for side, other in ((atom.left, atom.right), (atom.right, atom.left)):
             c = _constant(side)
             if c is None:
                 continue
             r = reads(other)
-            if (r.clocks and abs(c) > max_depth * model.dt) or (r.variables & ints and abs(c) > max_depth):
-                return True
-    return False
+            if r.clocks and abs(c) > max_depth * model.dt:
+                out |= r.clocks
+            if r.variables & ints and abs(c) > max_depth:
+                out |= r.variables & ints
+    return frozenset(out)
 
 
 #: the long runs' share (instead of :data:`LONG_SHARE`) where :func:`deep_target` holds
@@ -301,7 +344,11 @@ class Falsifier:
 
     def __init__(self, model: Model, body: Expr, kind: str, max_depth: int, pools: Pools, seed: int = 0):
         self.model, self.body, self.kind = model, body, kind
-        self.deep = deep_target(model, body, max_depth)
+        names = deep_names(model, body, max_depth)
+        self.deep = bool(names)
+        #: the clocks of a deep target (:func:`deep_names`), which the long runs watch (not
+        #: its counters: one a timer bumps every 300 steps makes no new extreme for that long)
+        self.watch = frozenset(n for n in names if n in model.clocks)
         #: the long runs' share of the time (:data:`DEEP_SHARE` for a deep target)
         self.long_share = DEEP_SHARE if self.deep else LONG_SHARE
         self.seconds = 0.0  #: [s] spent in :meth:`run` so far
@@ -312,7 +359,7 @@ class Falsifier:
     def _new_runs(self, long: bool):
         # no deadline inside the runs: a run is suspended (not ended) when a call's time ends
         if long:
-            return _long_runs(self.model, self._pools, math.inf, self._rng)
+            return _long_runs(self.model, self._pools, math.inf, self._rng, self.watch)
         return _runs(self.model, self._pools, self._max_depth, math.inf, self._rng, ends=True)
 
     def run(self, seconds: float, long_share: float | None = None) -> list[dict] | None:

@@ -19,8 +19,16 @@ Why each fact holds (all are tested against mpmath in tests/verify/test_transcen
   ``sin a > 0`` on ``(0, π)``, ``< 0`` on ``(-π, 0)``, ``sin 0 = 0``.
 - tanh: ``-1 < tanh a < 1``, same sign as a, ``|tanh a| <= |a|``; for ``a >= 0``
   ``tanh a >= a - a³/3`` (odd mirror); monotone (pairwise lemma).
-- exp: ``exp a > 0``, ``exp a >= 1 + a`` (convexity), ``a <= 0 => exp a <= 1`` and
-  ``exp a * (1 - a) <= 1`` (from ``exp(-a) >= 1 - a``); monotone (pairwise).
+- exp: ``exp a > 0``, ``exp a >= 1 + a`` (convexity), ``a <= 0 => exp a <= 1`` and,
+  for every a, ``exp a * (1 - a) <= 1`` (from ``exp(-a) >= 1 - a``; for ``a >= 1`` the
+  left side is <= 0); monotone (pairwise). The Padé ratios bound it on both sides of 0
+  (without them ``exp(0.4)`` could be 4 and ``exp(-1)`` 1e-9 until a pin moved there):
+  ``h(a) = ln(2 + a) - ln(2 - a) - a`` has ``h' = a²/(4 - a²) >= 0`` on (-2, 2), so
+  ``exp a * (2 - a) <= 2 + a`` for ``a >= 0`` (for ``a >= 2`` the left side is <= 0)
+  and ``>=`` for ``a <= 0`` (for ``a <= -2`` the right side is <= 0);
+  ``g(a) = ln(12 + 6a + a²) - ln(12 - 6a + a²) - a`` (both quadratics > 0) has
+  ``g' = -a⁴/(a⁴ - 12a² + 144) <= 0``, so ``exp a * (12 - 6a + a²) >= 12 + 6a + a²``
+  for ``a >= 0`` and ``<=`` for ``a <= 0``.
 - sqrt: for ``a >= 0``: ``y >= 0`` and ``y² = a`` (exact); for ``a < 0`` the model
   is wrong (the sanity check reports it) and y is left free.
 """
@@ -84,12 +92,17 @@ def _tanh(a, y):
 
 
 def _exp(a, y):
+    a2 = a * a
     return [
         y > 0,
         y >= 1 + a,
         z3.Implies(a <= 0, y <= 1),
         z3.Implies(a >= 0, y >= 1),
-        z3.Implies(a <= 0, y * (1 - a) <= 1),
+        y * (1 - a) <= 1,
+        z3.Implies(a >= 0, y * (2 - a) <= 2 + a),
+        z3.Implies(a <= 0, y * (2 - a) >= 2 + a),
+        z3.Implies(a >= 0, y * (12 - 6 * a + a2) >= 12 + 6 * a + a2),
+        z3.Implies(a <= 0, y * (12 - 6 * a + a2) <= 12 + 6 * a + a2),
         z3.Implies(a == 0, y == 1),
     ]
 
@@ -167,14 +180,25 @@ def exp_near(a, y, a0: Fraction) -> list[z3.BoolRef]:
     a0)`` (where ``1 + a - a0 < 0`` the right side is <= 0 < exp a), with ``exp(a0)``
     rounded down, relatively, so that it stays positive (none below exp(-1000)). Linear
     in ``a`` and ``y``: where the point fact alone lets the solver step a hair off
-    ``a0`` to a value of ``y`` far below ``exp a``, this keeps ``y`` up.
-    (Chords above exp near ``a0`` were tried too: on the long run's models they only
-    moved a spurious point one step deeper at three times the cost.)"""
+    ``a0`` to a value of ``y`` far below ``exp a``, this keeps ``y`` up. Beside it,
+    :func:`lemmas`' ``exp d (1 - d) <= 1`` and the first Padé bound at ``d = a - a0``
+    (``exp a = exp(a0) exp d``), times ``exp(a0)`` rounded the safe way: tight to second
+    order around ``a0`` and above exp everywhere. (Chords above exp near ``a0`` were
+    tried too: on the long run's models they only moved a spurious point one step
+    deeper at three times the cost.)"""
     f0 = _mp("exp", a0)[0]
     low = f0 - f0 / 10 ** 40  # below exp(a0) (55 digits) and still > 0: the slope must be >= 0
     if low <= 0:
         return []
-    return [y >= _q(low) * (1 + a - _q(a0))]
+    high, d = f0 + f0 / 10 ** 40, a - _q(a0)
+    # the all-argument lemmas moved to a0 (exp a = exp(a0) exp(d)): above the solver's
+    # point too, so that it cannot step aside to a y far above exp a (exp(-16) is 1e-7,
+    # where 1 / (1 - a) allows 0.06). ``low (2 + d)`` is <= exp(a0) (2 + d) where
+    # 2 + d >= 0 and negative (below the positive left side) where not.
+    return [y >= _q(low) * (1 + d),
+            y * (1 - d) <= _q(high),
+            z3.Implies(d >= 0, y * (2 - d) <= _q(high) * (2 + d)),
+            z3.Implies(d <= 0, y * (2 - d) >= _q(low) * (2 + d))]
 
 
 #: functions with extremes at multiples of pi: :func:`periodic_values` bounds them on an interval

@@ -148,7 +148,7 @@ def locate_error(model: Model, inputs: list[dict], n: int, timeout: float = 2.0)
     """
     from movemo.verify.encode import Encoder
 
-    enc = Encoder(model, tag="locate")
+    enc = Encoder(model, tag="locate", implied=False)  # the error may be in an assumption: it need not hold
     u = enc.unroll(n)
     s = z3.Solver()
     s.set("timeout", max(1, int(timeout * 1000)))

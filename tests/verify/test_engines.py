@@ -136,9 +136,10 @@ def test_timeout_is_unknown():
 
 
 def test_spurious_counterexample_is_unknown():
-    """exp of a variable is bounded only by its interval's ends: y = x - x*x lies in
-    [0, 1/4] but its interval is [-1, 1], so exp(y) > 2 is found, and does not replay
-    (``Encoder._closed_bound``; a variable set to ``x`` itself is bounded tightly)."""
+    """exp(y) == 1.2 with y = x - x*x needs y = ln 1.2, met only at an irrational x: the
+    solver finds it through the over-approximated exp, no rational input replays it,
+    and the answer is unknown. (exp(y) <= 2 was this test's query: y's interval is
+    [-1, 1], but the Padé bounds of exp in y itself now prove it.)"""
     b = ModelBuilder("spurious")
     b.signal("x", 0, 1)
     b.variable("y", "real", 0)
@@ -146,9 +147,10 @@ def test_spurious_counterexample_is_unknown():
     a.location("s", reward="exp(y)")
     a.edge("s", "s", do=["y = x - x * x"])
     m = b.build()
-    r = answer(m, "A[] reward <= 2")
+    r = answer(m, "A[] reward != 1.2")
     assert r.verdict == Verdict.UNKNOWN, r
     assert "spurious" in r.reason
+    assert answer(m, "A[] reward <= 2").verdict == Verdict.PROVED
 
 
 def test_results_keep_file_order_and_json_shape():

@@ -72,6 +72,12 @@ def test_the_shrunk_fuzz_model_reports_the_assumptions_sqrt():
     ("[-1, 1]", "s0 > 2 || 1 / s0 > 0", True),   # undefined at s0 = 0 (the left side is false there)
     ("[-1, 1]", "sqrt(s0 + 2) >= 0", False),     # defined everywhere
     ("[0, 1]", "s0 < 0.5 || sqrt(s0 - 0.5) >= 0", False),  # short-circuit: sqrt only where defined
+    # exp overflowing float64 in an assume (fuzz seed 7000126): the comparison with +inf is
+    # merely false in float64, so the overflow went unseen
+    ("[-1e9, 1e9]", "(s0 / 7.5) == exp(s0)", True),
+    ("[0, 800]", "s0 < 700 || exp(s0) > 0", True),
+    ("[0, 800]", "s0 > 700 || exp(s0) > 0", False),   # exp only below 700
+    ("[0, 709]", "(s0 / 7.5) == exp(s0)", False),
 ])
 def test_assumptions_undefined_on_some_input(signal, assume, error):
     _, errs = _errors(_model(signal, assume))

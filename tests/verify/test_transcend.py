@@ -11,6 +11,8 @@ from fractions import Fraction
 import mpmath
 import pytest
 import z3
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from movemo.verify import transcend
 from movemo.verify.encode import q
@@ -103,3 +105,52 @@ def test_a_wrong_lemma_is_caught():
     wrong = y <= 1 - a * a / 2
     lo, hi = _bracket(_true_value("cos", Fraction(1)))
     assert not _holds(wrong, a, y, Fraction(1), lo, hi)
+
+
+def test_exp_local_bound_holds_everywhere():
+    """The point fact and the moved lemmas of exp_near (tangent, ``exp d (1 - d) <= 1``,
+    Padé on both sides of ``a0``) hold at every grid point, for arguments far from a0."""
+    a, y = z3.Real("a"), z3.Real("y")
+    for a0 in (Fraction(0), Fraction(-16), Fraction(1, 3), Fraction(157, 100), Fraction(-2718, 1000), Fraction(40)):
+        fact = transcend.local_bound("exp", a, y, a0)
+        for p in [p for p in POINTS[::2] if abs(p) <= 200] + [a0]:
+            lo, hi = _bracket(_true_value("exp", p))
+            assert _holds(fact, a, y, p, lo, hi), (float(a0), float(p))
+
+
+_ARG = st.fractions(min_value=-60, max_value=60, max_denominator=10 ** 6)
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(a0=_ARG, a=_ARG)
+def test_exp_bounds_hold_at_random_points(a0, a):
+    """Every all-argument exp lemma and every local fact at a0, at a random a (and at
+    a hair from a0: where the moved bounds are tightest)."""
+    av, yv = z3.Real("a"), z3.Real("y")
+    facts = transcend.lemmas("exp", av, yv) + [transcend.local_bound("exp", av, yv, a0)]
+    for p in (a, a0 + Fraction(1, 10 ** 9), a0 - Fraction(1, 10 ** 9)):
+        lo, hi = _bracket(_true_value("exp", p))
+        for f in facts:
+            assert _holds(f, av, yv, p, lo, hi), (float(a0), float(p), f)
+
+
+def test_exp_pade_bounds_are_tight():
+    """The Padé lemmas leave exp(0.4) and exp(-1) little room (the old ones allowed
+    exp(0.4) = 4 and exp(-1) = 1e-9): the tests above would pass lemmas too weak to help."""
+    a, y = z3.Real("a"), z3.Real("y")
+    cases = ((Fraction(2, 5), Fraction(149, 100), Fraction(15, 10)),
+             (Fraction(-1), Fraction(33, 100), Fraction(37, 100)))
+    for p, lo, hi in cases:
+        s = z3.Solver()
+        s.add(transcend.lemmas("exp", a, y) + [a == q(p)])
+        s.add(z3.Or(y < q(lo), y > q(hi)))
+        assert s.check() == z3.unsat, float(p)
+
+
+def test_exp_near_cuts_off_a_far_value():
+    """Beside a0 = -16 (exp = 1.1e-7) y cannot stay at 0.004 where the lemmas allow 0.06."""
+    a, y = z3.Real("a"), z3.Real("y")
+    s = z3.Solver()
+    s.add(transcend.lemmas("exp", a, y) + [transcend.local_bound("exp", a, y, Fraction(-16))])
+    s.add(a >= q(Fraction(-1602, 100)), a <= q(Fraction(-1598, 100)), y >= q(Fraction(1, 10 ** 6)))
+    assert s.check() == z3.unsat
