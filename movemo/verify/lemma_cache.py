@@ -143,6 +143,11 @@ def inductive(model: Model, cands, keep, timeout: float, seed: int = 0, float64:
     from movemo.verify.invariants import lemma_groups
 
     kept = set(keep)
+    if any(cands[i].kind == "grid" for i in kept if 0 <= i < len(cands)):
+        # Houdini never keeps a grid candidate (its integrality is proved apart, by
+        # invariants.grid_lemmas): an entry with one is wrong, and a solver with it can
+        # spend the whole timeout (10 s on torcs) before saying so
+        return False
     extra = {"float64": True} if float64 else {}
     for n, (cone, members) in enumerate(lemma_groups(model, list(cands))):
         part = [cands[i] for i in members if i in kept]

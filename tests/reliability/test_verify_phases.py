@@ -150,8 +150,11 @@ def test_a_wrong_or_corrupt_entry_is_not_used(tmp_path, monkeypatch):
     monkeypatch.setenv("MOVEMO_LEMMA_CACHE", str(tmp_path))
     good = derive_lemmas(m)
     cands = good.candidates
-    dropped = [i for i in range(len(cands)) if i not in set(good.keep)]
+    dropped = [i for i in range(len(cands)) if i not in set(good.keep) and cands[i].kind != "grid"]
     assert dropped
+    # a grid candidate (never kept by Houdini) in an entry is refused without a solver call
+    grid = [i for i, c in enumerate(cands) if c.kind == "grid"]
+    assert grid and not lemma_cache.inductive(m, cands, tuple(sorted((*good.keep, grid[0]))), timeout=10)
     # a planted entry with a candidate Houdini dropped: not inductive, so Houdini runs again
     bad = tuple(sorted((*good.keep, dropped[0])))
     assert not lemma_cache.inductive(m, cands, bad, timeout=10)
