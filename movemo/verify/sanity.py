@@ -469,15 +469,28 @@ class _RewardStep:
             return None
         v = h.value()
         if z3.is_rational_value(v) or z3.is_int_value(v):
-            return value_of(v), True
+            return self._proved(value_of(v), True, maximize, end)
         # sup/inf not attained: "c - epsilon"; the bound is the rational part
         try:
             hi = h.upper() if maximize else h.lower()
             if z3.is_rational_value(hi) or z3.is_int_value(hi):
-                return value_of(hi), False
+                return self._proved(value_of(hi), False, maximize, end)
         except z3.Z3Exception:
             pass
         return None
+
+    def _proved(self, v: Fraction, attained: bool, maximize: bool, end: float):
+        """``(v, attained)`` where the solver proves no step beyond ``v``, else None.
+        Optimize's answer is not a proof: on a nonlinear cone (``x ** 4``) it can stop
+        at a value that is no optimum (fuzz seed 8000352: the reward of A0 "lies in
+        [-1.00039e+09, 6.7e+08]" where trackPos = 1 gives 1e9), so it is rechecked."""
+        s = self.solver
+        s.push()
+        s.add(self.term > q(v) if maximize else self.term < q(v))
+        s.set("timeout", max(1, int(min(1.0, end - time.monotonic()) * 1000)))
+        res = s.check()
+        s.pop()
+        return (v, attained) if res == z3.unsat else None
 
     def bisect(self, maximize: bool, lo, hi, end: float, iters: int = 10):
         """A proved bound: ``term > c`` (``term < c``) has no model.
