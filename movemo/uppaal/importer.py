@@ -1056,13 +1056,38 @@ def _witness(m, st, guards) -> str:
                             + [f"prev({k}) = {show(st.prev[k])}" for k in r.prev_signals]))
 
 
+def _value_names(v) -> set[str]:
+    """The names an assigned expression's VALUE reads: not those read only by conditions
+    (an ``ite``'s condition, a comparison), which choose among values but add none."""
+    from movemo.lang.expr import Call, Ite, children
+
+    out: set[str] = set()
+    stack = [v.expr]
+    while stack:
+        n = stack.pop()
+        if n.ty == "bool":
+            continue
+        if isinstance(n, Ite):
+            stack += [n.then, n.other]
+            continue
+        kids = children(n)
+        if not kids:
+            out |= names_read(type(v)(n))
+        else:
+            out |= {n.fn} if isinstance(n, Call) else set()
+            stack += list(kids)
+    return out
+
+
 def _widen_int_variables(imp) -> None:
     """An int reward variable (``int r_A`` of an int-only export) computed from a signal becomes
     real (signals and rewards are reals in movemo); other such ints stay an error."""
     tainted = {s["name"] for s in imp.signals.values()}
     ints = {name for name, ty, *_ in imp.variables if ty == "int"} & set(imp.reward_variables())
     funcs = {name: names_read(body) for name, _params, body, _pos in imp.functions}
-    writes = [(t, names_read(v)) for a in imp.autos for e in a.edges for t, v, _ in e.updates]
+    # (an int-valued expression that reads a signal only in a condition, `s0 < 0.1 ? 5 : n1`,
+    # stays int: widening its variable broke `n3 = n2` for an int n3, fuzz seed 8000114)
+    writes = [(t, _value_names(v)) for a in imp.autos for e in a.edges for t, v, _ in e.updates]
     widened: set[str] = set()
     changed = True
     while changed:

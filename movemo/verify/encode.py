@@ -953,6 +953,8 @@ class Encoder:
         sym, value = found
         facts = []
         for path, leaf in _ite_leaves(value, (), BRANCH_LEAVES):
+            if not leaf.sort().eq(sym.sort()):  # an int variable defined by a real If (fuzz seed 8000289)
+                continue  # (no fact on that path: sound, only looser)
             hull = self._value_hull(fn, self.interval(z3.substitute(a, (sym, leaf))))
             if hull is not None and not (fn in transcend.PERIODIC and hull[0] <= -1 and hull[1] >= 1):
                 facts.append(z3.Implies(z3.And(*path), z3.And(y >= q(hull[0]), y <= q(hull[1]))))

@@ -249,3 +249,48 @@ def test_uppaal_reserved_names_renamed():
     assert [s.name for s in back.signals] == ["select_"] and [a.name for a in back.automata] == ["E_"]
     it = Interpreter(back)
     assert it.step({"select_": 0.25}).rewards["reward"] == 0.25
+
+
+SEED_8000114 = """movemo: 1
+name: fuzz
+signals:
+  s0: [-0.44999999999999999999, 0.45]
+variables:
+  n1: {type: int, init: -1}
+  n2: {type: int, init: -1}
+  n3: {type: int, init: 1}
+functions:
+  "f0": "s0"
+  "g0(a, b)": "a"
+automata:
+  A1:
+    initial: l0
+    locations:
+      l0: {reward: "(A3.l2 ? f0 : sin(n2))"}
+    edges:
+      - {from: l0, to: l0, do: ["n3 = n2"]}
+  A2:
+    initial: l0
+    locations:
+      l0: {reward: "n2"}
+  A3:
+    initial: l1
+    locations:
+      l0: {reward: "A2.reward"}
+      l1: {reward: "g0((tanh(abs(n1)) * 0.33333333333333333333), s0)"}
+      l2: {reward: "(1 + (((5 - n2) * n3) - 3))"}
+    edges:
+      - {from: l0, to: l2, do: ["n2 = clamp(ite((s0 < 0.000000000000000000005), 5, n1), 0, 5)"]}
+"""
+
+
+def test_an_int_variable_set_from_a_signal_only_in_a_condition_stays_int():
+    """Fuzz seed 8000114 (61-minute run of 0301b23, shrunk): ``n2 = clamp(ite(s0 < 5e-21, 5, n1),
+    0, 5)`` reads the signal only in a condition, so its value stays an int; A2's reward being
+    ``n2`` made the import widen n2 to a real, and ``n3 = n2`` (an int n3) was refused."""
+    from movemo.lang.loader import loads_model
+
+    m = loads_model(SEED_8000114, "w.yaml")
+    _res, back = _roundtrip(m)
+    assert back.model.variable("n2").type == "int" and back.model.variable("n3").type == "int"
+    assert_same_semantics(m, back.model, steps=60)
