@@ -574,6 +574,8 @@ def _polish(model: Model, cond: Expr, objective: Expr, best: tuple[Fraction, lis
 
     import numpy as np
     from scipy.optimize import minimize  # type: ignore[import-untyped]
+
+    from movemo.verify import simulate
     _v0, inputs = best
     elements = [el for el in model.signal_elements if el.lo < el.hi]
     if not inputs or not elements or seconds <= 0:
@@ -603,11 +605,7 @@ def _polish(model: Model, cond: Expr, objective: Expr, best: tuple[Fraction, lis
         r, _why = witness.step_or_error(it, sv)
         if r is None or witness.env_violations(r):
             return None
-        try:
-            v = it.evaluate(objective) if it.evaluate(cond) else None
-        except witness.UNDEFINED:
-            return None
-        return Fraction(v) if isinstance(v, (int, Fraction)) and not isinstance(v, bool) else None
+        return simulate.objective_value(it, cond, objective)
 
     def loss(x) -> float:
         if time.monotonic() >= t_end:

@@ -278,6 +278,13 @@ def _bmax_all(xs):
     return max(known) if known else None
 
 
+def _initial_intervals(model: Model) -> dict[str, tuple]:
+    """Every numeric variable at its initial value and every clock at 0, as intervals."""
+    env: dict[str, tuple] = {v.name: (Fraction(v.init), Fraction(v.init)) for v in model.variables if v.type != BOOL}
+    env.update({c: (Fraction(0), Fraction(0)) for c in model.clocks})
+    return env
+
+
 def intervals(model: Model, rounds: int = 8, t_end: float | None = None, prune: bool = False) -> dict[str, tuple]:
     """Interval of every numeric variable and clock over reachable post-states (with widening).
 
@@ -287,12 +294,7 @@ def intervals(model: Model, rounds: int = 8, t_end: float | None = None, prune: 
     the round's intervals rule out (:func:`_truth`) is left out, and so are the edges
     after one whose guard always holds.
     """
-    env: dict[str, tuple] = {}
-    for v in model.variables:
-        if v.type != BOOL:
-            env[v.name] = (Fraction(v.init), Fraction(v.init))
-    for c in model.clocks:
-        env[c] = (Fraction(0), Fraction(0))
+    env = _initial_intervals(model)
     for r in range(rounds + 2):
         step = _IntervalStep(model, env, t_end, prune)
         step.walk_program(model.program)
@@ -389,12 +391,7 @@ def sequential_intervals(model: Model, rounds: int = 12, t_end: float | None = N
     k-induction needs to prove ``A[] c != 25``. The result is only a candidate source:
     Houdini proves or drops each bound.
     """
-    env: dict[str, tuple] = {}
-    for v in model.variables:
-        if v.type != BOOL:
-            env[v.name] = (Fraction(v.init), Fraction(v.init))
-    for c in model.clocks:
-        env[c] = (Fraction(0), Fraction(0))
+    env = _initial_intervals(model)
     ladder = _ladder(model)
     for r in range(rounds):
         step = _SequentialStep(model, env, t_end)

@@ -507,6 +507,14 @@ def _end_value(model: Model, cond: Expr, objective: Expr, inputs: list[dict]) ->
         r, _ = witness.step_or_error(it, sv)
         if r is None or witness.env_violations(r):
             return None
+    return objective_value(it, cond, objective)
+
+
+def objective_value(it, cond: Expr, objective: Expr) -> Fraction | None:
+    """``objective`` on the interpreter's post-state where ``cond`` holds there (None where
+    it does not, or where either is undefined or not a number)."""
+    from movemo.verify import witness
+
     try:
         v = it.evaluate(objective) if it.evaluate(cond) else None
     except witness.UNDEFINED:
