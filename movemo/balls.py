@@ -54,23 +54,31 @@ def _parts(x) -> tuple[Fraction, Fraction]:
     return Fraction(x), Fraction(0)
 
 
-def _ball(c: Fraction, r: Fraction):
+def _ball(c: Fraction, r: Fraction, key: tuple | None = None):
     if r == 0:
         return c
     if r > MAX_RADIUS:
         raise Undecided(f"the error bound of a value computed through cos, sin, ... grew to {_show(r)}")
-    return Ball(c, _up(r))
+    return Ball(c, _up(r), key)
 
 
 class Ball(Fraction):
-    """``center ± radius`` (``radius > 0``); behaves as its center where that is decided."""
+    """``center ± radius`` (``radius > 0``); behaves as its center where that is decided.
 
-    __slots__ = ("radius",)
+    ``key`` names the real number exactly where it is known: ``("sin", 2)`` is the ball
+    of ``sin(2)`` (a function of an exact argument). Two balls with the same key are the
+    same real, so their comparison is decided (equal) however close they are: a model
+    that computes ``sin(s0)`` twice (a function and a reward that reads it) compares
+    ``A0.reward == f0`` as true, as the reals do (fuzz seed 10000112)."""
+
+    __slots__ = ("key", "radius")
     radius: Fraction
+    key: tuple | None
 
-    def __new__(cls, center, radius):
+    def __new__(cls, center, radius, key: tuple | None = None):
         self = super().__new__(cls, center)
         self.radius = Fraction(radius)
+        self.key = key
         return self
 
     def __repr__(self) -> str:
@@ -134,7 +142,10 @@ class Ball(Fraction):
 
     # comparisons ------------------------------------------------------------------
     def _sign(self, other) -> int:
-        """The sign of ``self - other`` over the reals, or :class:`Undecided`."""
+        """The sign of ``self - other`` over the reals (0 only for the same named real),
+        or :class:`Undecided`."""
+        if self.key is not None and isinstance(other, Ball) and other.key == self.key:
+            return 0
         (a, ra), (b, rb) = _parts(self), _parts(other)
         d, r = a - b, ra + rb
         if abs(d) <= r:
@@ -146,19 +157,18 @@ class Ball(Fraction):
         return self._sign(other) < 0 if isinstance(other, (int, Fraction)) else NotImplemented
 
     def __le__(self, other):
-        return self._sign(other) < 0 if isinstance(other, (int, Fraction)) else NotImplemented
+        return self._sign(other) <= 0 if isinstance(other, (int, Fraction)) else NotImplemented
 
     def __gt__(self, other):
         return self._sign(other) > 0 if isinstance(other, (int, Fraction)) else NotImplemented
 
     def __ge__(self, other):
-        return self._sign(other) > 0 if isinstance(other, (int, Fraction)) else NotImplemented
+        return self._sign(other) >= 0 if isinstance(other, (int, Fraction)) else NotImplemented
 
     def __eq__(self, other):
         if not isinstance(other, (int, Fraction)):
             return NotImplemented
-        self._sign(other)  # a decided sign is never 0: the values differ
-        return False
+        return self._sign(other) == 0  # a decided sign is 0 only for the same named real
 
     def __ne__(self, other):
         if not isinstance(other, (int, Fraction)):
@@ -204,6 +214,15 @@ class CheckedExactOps(ExactOps):
     :class:`Ball` values (same centers): comparisons are decided over the reals or
     raise :class:`Undecided`."""
 
+    @staticmethod
+    def div(a, b):
+        # ExactOps.div converts to Fraction, which would drop a ball's radius
+        if not isinstance(a, Ball) and not isinstance(b, Ball):
+            return ExactOps.div(a, b)
+        if b == 0:  # a ball divisor: decided away from 0, or Undecided
+            raise ZeroDivisionError("division by zero in the model")
+        return a / b
+
     @classmethod
     def fn(cls, name: str, x):
         c, r = _parts(x)
@@ -226,4 +245,4 @@ class CheckedExactOps(ExactOps):
             else:                  # cos, sin, tanh: |f'| <= 1
                 lip = Fraction(1)
             err += lip * r
-        return _ball(y, err)
+        return _ball(y, err, None if r else (name, c))

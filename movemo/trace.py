@@ -50,7 +50,7 @@ from movemo import limits
 from movemo.errors import SourcePos, TraceError
 from movemo.lang.model import Model
 
-__all__ = ["Step", "Trace", "trace_of", "load_trace", "loads_trace", "read_trace",
+__all__ = ["Step", "Trace", "Exists", "trace_of", "load_trace", "loads_trace", "read_trace",
            "exact_signals", "float_signals", "json_number", "exact_text", "exact_value",
            "MAX_STEPS", "EXACT_DIGITS"]
 
@@ -139,6 +139,62 @@ def _nest(flat: Mapping[str, Any]) -> list[tuple[str, Any]]:
 
 
 # ---------------------------------------------------------------- the trace type
+#: the longest atom text an ``"exists"`` may carry
+MAX_ATOM_CHARS = 10_000
+
+
+@dataclass(frozen=True)
+class Exists:
+    """A trace's ``"exists"`` (SPEC 5): the run violates (A[]) or meets (E<>) the query
+    at some value of ``signal`` at step ``k`` in the open interval ``(lo, hi)``, the other
+    signals as recorded: a point where the equality ``atom`` holds, found by the
+    intermediate value theorem (:mod:`movemo.verify.ivt`). Step ``k`` records the
+    midpoint, with its values computed as if ``atom`` held there."""
+
+    k: int
+    signal: str
+    lo: Fraction
+    hi: Fraction
+    atom: str
+
+    def to_json(self) -> dict[str, Any]:
+        return {"k": self.k, "signal": self.signal, "lo": exact_text(self.lo), "hi": exact_text(self.hi),
+                "atom": self.atom}
+
+    def text(self) -> str:
+        """For reports: where the violation is."""
+        return (f"at an irrational point: {self.signal} at step {self.k} in ({float(self.lo):.17g}, "
+                f"{float(self.hi):.17g}) where the two sides of {self.atom} are equal (certified by the "
+                f"intermediate value theorem; step {self.k} is recorded at the midpoint)")
+
+
+def _exists(raw: Any, model: Model, n: int, file: str) -> Exists | None:
+    """Check and read a trace's ``"exists"`` (the structure; :func:`movemo.verify.ivt.check`
+    checks what it claims)."""
+    if raw is None:
+        return None
+    where = f"{file}: exists"
+    if not isinstance(raw, dict):
+        raise TraceError(f"{where}: must be an object with k, signal, lo, hi, atom")
+    extra = sorted(set(raw) - {"k", "signal", "lo", "hi", "atom"})
+    if extra:
+        raise TraceError(f"{where}: unknown field(s) {', '.join(map(repr, extra))}")
+    k = raw.get("k")
+    if isinstance(k, bool) or not isinstance(k, int) or k != n:
+        raise TraceError(f"{where}.k: must be the last step's number {n}, got {k!r}")
+    signal = raw.get("signal")
+    keys = {el.key for el in model.signal_elements}
+    if not isinstance(signal, str) or signal not in keys:
+        raise TraceError(f"{where}.signal: must name a scalar signal of the model, got {str(signal)[:40]!r}")
+    lo, hi = (exact_value(raw.get(f), f"{where}.{f}") for f in ("lo", "hi"))
+    if not lo < hi:
+        raise TraceError(f"{where}: lo must be below hi, got {_show(lo)} and {_show(hi)}")
+    atom = raw.get("atom")
+    if not isinstance(atom, str) or not atom or len(atom) > MAX_ATOM_CHARS:
+        raise TraceError(f"{where}.atom: must be the text of an equality (at most {MAX_ATOM_CHARS:,} characters)")
+    return Exists(k, signal, lo, hi, atom)
+
+
 @dataclass(frozen=True)
 class Trace:
     """A counterexample or witness (SPEC section 5): steps 1..n of one run.
@@ -146,7 +202,8 @@ class Trace:
     ``loop_start`` (a lasso, SPEC section 4): steps ``loop_start..n`` repeat for ever;
     ``None`` for a finite trace (old traces stay valid: the field is optional).
     ``region`` is a violated ``A[]``'s region text when the file carries one, ``source``
-    where the trace was read from (for messages).
+    where the trace was read from (for messages). ``exists``: the last step stands for an
+    irrational point of an interval (:class:`Exists`); ``None`` for an ordinary trace.
     """
 
     model: str
@@ -155,6 +212,7 @@ class Trace:
     loop_start: int | None = None
     source: str = field(default="<trace>", compare=False)
     region: str | None = field(default=None, compare=False)
+    exists: Exists | None = None
 
     def __post_init__(self) -> None:
         if self.loop_start is not None and not 1 <= self.loop_start <= len(self.steps):
@@ -169,6 +227,8 @@ class Trace:
             out["loop_start"] = self.loop_start
         if self.region is not None:
             out["region"] = self.region
+        if self.exists is not None:
+            out["exists"] = self.exists.to_json()
         return out
 
     @staticmethod
@@ -405,7 +465,10 @@ def read_trace(doc: Any, model: Model, file: str = "<trace>", same_model: bool =
     if region is not None and not isinstance(region, str):
         raise TraceError(f"{file}: \"region\" must be a string (the verifier's region text), "
                          f"got {type(region).__name__}")
-    return Trace(str(recorded or ""), query, out, loop, file, region)
+    exists = _exists(doc.get("exists"), model, len(out), file)
+    if exists is not None and loop is not None:
+        raise TraceError(f"{file}: a lasso (\"loop_start\") cannot carry \"exists\"")
+    return Trace(str(recorded or ""), query, out, loop, file, region, exists)
 
 
 def _step(raw: Any, i: int, model: Model, file: str) -> Step:

@@ -125,6 +125,9 @@ def print_results(model, results, findings, seconds: float, out=None) -> None:
                         full)
             if getattr(r, "region", None):
                 console.print(f"region (the last step's signals, the rest as above): {r.region}", soft_wrap=True)
+            if getattr(r.trace, "exists", None) is not None:
+                console.print(f"the {'violation' if r.verdict.value == 'violated' else 'witness'} is "
+                              f"{r.trace.exists.text()}", soft_wrap=True)
     if findings:
         console.print("\nsanity checks:")
         for f in findings:

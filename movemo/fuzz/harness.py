@@ -397,6 +397,12 @@ def _check_bound(model, prop, r, options: FuzzOptions, seed: int, timed) -> dict
     bracket = getattr(r, "bracket", None)
     if r.verdict.value == "proved" and bracket is not None:
         return _check_bracket(model, prop, r, bracket, options, seed, timed)
+    pump = getattr(r, "unbounded", None)
+    if r.verdict.value == "proved" and pump is not None:  # sup = +inf: no bound a run could refute
+        if r.trace is None:
+            return {"trace_problems": ("sup/inf unbounded without a trace",)}
+        return {"trace_problems": tuple(timed("trace", oracles.check_unbounded_trace, model, prop,
+                                              r.trace.to_json(), pump.to_json()))}
     if r.verdict.value != "proved" or r.value is None:
         return {}
     out: dict[str, Any] = {}

@@ -319,11 +319,27 @@ def check_trace_json(model: Model, prop, result_json: dict) -> list[str]:
     loose = uses_transcendental(model)
     it = Interpreter(model, exact=True)
     problems: list[str] = []
+    certified = None  # "exists" (SPEC 5): the last step is the certificate's midpoint run
+    if trace.exists is not None:
+        from movemo.trace import exact_signals
+        from movemo.verify import ivt
+
+        why, certified = ivt.certified_steps(model, prop.body, prop.kind,
+                                             [exact_signals(s, model) for s in trace.steps], trace.exists)
+        if why is not None:
+            problems.append(f"the \"exists\" certificate is refused: {why}")
+            certified = None
     for n, ts in enumerate(trace.steps, 1):
-        try:
-            r = it.step(ts.signal_dict())
-        except MODEL_ERRORS as e:
-            return problems + [f"step {n}: the reference semantics raises {type(e).__name__}: {e}"]
+        last_certified = certified is not None and n == len(trace.steps)
+        if certified is not None and last_certified:
+            r = certified[-1]
+        elif trace.exists is not None and n == len(trace.steps):
+            break  # refused above
+        else:
+            try:
+                r = it.step(ts.signal_dict())
+            except MODEL_ERRORS as e:
+                return problems + [f"step {n}: the reference semantics raises {type(e).__name__}: {e}"]
         env = [v for v in r.violations if v.startswith(("signal", "assumption"))]
         if env:
             problems.append(f"step {n}: {env}")
@@ -344,7 +360,7 @@ def check_trace_json(model: Model, prop, result_json: dict) -> list[str]:
                     same = Fraction(v) == Fraction(g)
                 if not same:
                     problems.append(f"step {n}: {part[:-1]} {name} recorded {v} but the semantics gives {g}")
-        hit = _goal(it, prop.body, prop.kind)
+        hit = True if last_certified else _goal(it, prop.body, prop.kind)
         if n < len(trace.steps) and hit and not loose:
             problems.append(f"step {n}: the goal already holds before the last step (not shortest)")
         if n == len(trace.steps) and not hit:
@@ -730,6 +746,57 @@ def check_bracket_trace(model: Model, prop, lo: Fraction, hi: Fraction, trace_js
     reached = got >= end - slack if prop.kind == "sup" else got <= end + slack
     side = ">=" if prop.kind == "sup" else "<="
     return [] if reached else [f"the last step has {float(got)!r}, the bracket needs {side} {float(end)!r}"]
+
+
+#: repetitions of an unbounded bound's input run past its trace (the claim is "for ever")
+PUMP_CHECK_STEPS = 1000
+
+
+def check_unbounded_trace(model: Model, prop, trace_json: dict, pump_json: dict,
+                          steps: int = PUMP_CHECK_STEPS) -> list[str]:
+    """``sup = +inf`` (``inf = -inf``): the trace replays exactly, its steps from
+    ``from_step`` have the certificate's input, and repeating that input ``steps`` more
+    times every step is legal, takes the certificate's edges, has φ true and ``e`` on
+    the certificate's line: ``e >= floor + rise * j`` at the ``j``-th repetition (sup;
+    ``-e`` for inf). The verifier's proof says "for every j"; this replays a finite
+    stretch of it with the reference semantics only."""
+    from movemo.lang.expr import to_text
+    from movemo.verify.results import Trace
+
+    sign = 1 if prop.kind == "sup" else -1
+    start = int(pump_json["from_step"])
+    u = {k: Fraction(v) for k, v in pump_json["input_exact"].items()}
+    rise, floor = Fraction(pump_json["rise_exact"]), Fraction(pump_json["floor_exact"])
+    edges = {a: (None if e is None else int(e)) for a, e in pump_json["edges"].items()}
+    if rise <= 0:
+        return [f"the rise {float(rise)!r} is not positive"]
+    trace = Trace.from_json(json.loads(json.dumps(trace_json)), model)
+    if not 1 <= start <= len(trace.steps):
+        return [f"from_step {start} is outside the trace ({len(trace.steps)} steps)"]
+    it = _search_interpreter(model, True)
+    for n in range(1, len(trace.steps) + steps + 1):
+        sv = trace.steps[n - 1].signal_dict() if n <= len(trace.steps) else u
+        try:
+            r = it.step(sv)
+            if n < start:
+                continue
+            if it.normalize_signals(sv) != it.normalize_signals(u):
+                return [f"step {n}: the input is not the repeated one"]
+            if not _env_ok(r):
+                return [f"step {n}: {[v for v in r.violations if v.startswith(('signal', 'assumption'))]}"]
+            if {a: r.fired.get(a) for a in edges} != edges:
+                return [f"step {n}: edges {dict(r.fired)}, the certificate says {edges}"]
+            if not bool(it.evaluate(prop.body)):
+                return [f"step {n}: the condition does not hold"]
+            v = it.evaluate(prop.target)
+        except MODEL_ERRORS as exc:
+            return [f"step {n}: the reference semantics raises {type(exc).__name__}: {exc}"]
+        # (an irrational value, through cos, sqrt, ...: compared by its 60-digit float)
+        e = (Fraction(v) if isinstance(v, (int, Fraction)) else Fraction(float(v))) * sign
+        if e < floor + rise * (n - start):
+            line = float((floor + rise * (n - start)) * sign)
+            return [f"step {n}: {to_text(prop.target)} = {float(e * sign)!r}, off the certificate's line {line!r}"]
+    return []
 
 
 def _bound_trace_end(model: Model, prop, trace_json: dict) -> tuple[list[str], Fraction]:

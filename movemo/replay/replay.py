@@ -311,6 +311,8 @@ def replay_trace(doc: TraceDoc, model: Model, query: str | None = None,
         steps.append(_step_replay(ts, flat, prop, re_, ve, rf, vf, mon_locs, mon_rewards, vm,
                                   monitor.compiled))
     result = _conclude(model, prop, doc, steps, monitor)
+    if doc.exists is not None and error is None and len(inputs) == len(doc.steps):
+        result = _with_exists(result, model, prop, doc, inputs)
     if compare_float:
         result = dataclasses.replace(result, float_diff=float_diff(model, [float_signals(ts, model)
                                                                            for ts in doc.steps]))
@@ -425,6 +427,30 @@ def _query_place(prop: Property, doc: TraceDoc) -> str:
     if prop.pos is not None and not prop.pos.file.startswith("<"):
         return str(prop.pos)
     return f"{doc.source}: query"
+
+
+def _with_exists(result: ReplayResult, model: Model, prop: Property, doc: TraceDoc,
+                 inputs: list[dict]) -> ReplayResult:
+    """A trace whose last step stands for an irrational point (SPEC 5's ``"exists"``): the
+    steps were replayed at the midpoint; the hit over the reals is the certificate's,
+    checked here (:func:`movemo.verify.ivt.check`), not the midpoint's."""
+    from movemo.verify import ivt
+
+    ex_ = doc.exists
+    assert ex_ is not None
+    why = ivt.check(model, prop.body, prop.kind, inputs, ex_)
+    if why is not None:
+        refused = f"the trace's \"exists\" certificate is refused: {why}"
+        return dataclasses.replace(result, notes=(*result.notes, refused))
+    what = hit_meaning(prop.kind)
+    f, m = result.float_hit, result.monitor_hit
+    status = Status.REPRODUCED if f is not None and m is not None else Status.FLOAT_GAP
+    msg = (f"the {what} holds over the reals at step {ex_.k} {ex_.text()}, not at the midpoint "
+           f"the steps replay (float64 {'step ' + str(f) if f else 'never'}, monitor "
+           f"{'step ' + str(m) if m else 'never'} at the midpoint)")
+    note = (f"step {ex_.k} records the midpoint's values with {ex_.atom} taken as an equality: "
+            "they may differ from the midpoint's own")
+    return dataclasses.replace(result, exact_hit=ex_.k, status=status, message=msg, notes=(*result.notes, note))
 
 
 def _located_error(model: Model, doc: TraceDoc, inputs: list[dict], ts, e: Exception,

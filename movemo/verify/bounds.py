@@ -34,6 +34,19 @@ rewards alone are first tried by the per-automaton composition
 looks for SPEC 6's model error: each bound's counterexample may climb towards it (``1 / x``
 as ``x`` nears 0) while no safety check on the way meets it.
 
+The interval analysis (variable and clock intervals, signal ranges, the rewards of the
+locations an edge path leads to) bounds the objective at every step with no solver call:
+a candidate equal to its bound, or within the bracket's tolerance below it (then with a
+replayed step near it, a bracket), needs no proof of its own. One query decides each
+safety check once (an ``unknown`` again only with more time), and polishes its highest
+run once.
+
+Where no bound is found, ``sup = +inf`` (``inf = -inf``) is proved by a pumping
+certificate (:func:`_pump_bound`): a replayed run, then one input repeated for ever, each
+repetition provably taking the same edges to the same state with the growing clocks (and
+real variables) raised, and the objective above a rising line; the answer is ``proved``
+with no ``value`` and the certificate in ``unbounded`` (SPEC 6). Over the reals only.
+
 Only a value that passed 2 and 3 is reported (``proved``, with ``value``,
 ``value_exact`` and ``attained``); otherwise the result is ``unknown`` and its reason
 says which bound is known (a value reached, or a bound not shown tight): a bound that
@@ -42,6 +55,7 @@ is not tight is never reported as the value.
 
 from __future__ import annotations
 
+import contextvars
 import dataclasses
 import decimal
 import math
@@ -51,12 +65,12 @@ from typing import Any
 
 import z3
 
-from movemo.lang.expr import BOOL, Binary, BoolLit, Expr, Num, Unary, implies, to_text
+from movemo.lang.expr import BOOL, INT, REAL, Binary, BoolLit, Expr, Num, Unary, implies, to_text
 from movemo.lang.model import Model
 from movemo.lang.properties import Property
 from movemo.verify import witness
 from movemo.verify.cone import cone_of
-from movemo.verify.encode import Encoder, q, value_of
+from movemo.verify.encode import Encoder, StateVars, q, value_of
 from movemo.verify.engines import Budget, Lemmas, check_property
 from movemo.verify.results import InternalError, QueryResult, Verdict, VerifyOptions
 
@@ -177,6 +191,22 @@ def _result(prop: Property, verdict: Verdict, engine: str, budget: Budget, reaso
                        tuple((details or {}).items()), value, attained, bracket=bracket)
 
 
+@dataclasses.dataclass
+class _Memo:
+    """What one bound query has found already. Its candidates often meet the same check
+    twice: the relaxation's optimum and the runs' value are both 1 (8000659: the same
+    ``A[] φ => reward <= 1`` timed out twice, 10 s and 2 s), and each bracket attempt
+    polishes the same highest run again (8000647: three times 1-3 s). A check's answer
+    is a function of the property, the model and the lemmas, which one query does not
+    change; an ``unknown`` is only tried again with more time than it had."""
+
+    decided: dict = dataclasses.field(default_factory=dict)  # (property, options) -> (result, seconds it had)
+    near: dict = dataclasses.field(default_factory=dict)     # objective text -> (run, seconds it had)
+
+
+_MEMO: contextvars.ContextVar[_Memo | None] = contextvars.ContextVar("movemo_bounds_memo", default=None)
+
+
 class _ModelError(Exception):
     """A safety check on the way ran into a model error (SPEC 6): it is the query's answer."""
 
@@ -191,15 +221,22 @@ def _decide(model: Model, p: Property, options: VerifyOptions, lemmas: Lemmas, b
     composition (:func:`movemo.verify.compose.check_composed`, as the runner does for a
     safety query): 5000592's ``sup: reward`` over ``s3 / (abs(...) + 0.5)`` timed out in
     the monolithic BMC, while the sum of the automata's reward ranges proves its bound."""
+    memo, key, had = _MEMO.get(), (p.kind, p.text, options), budget.left()
+    if memo is not None and key in memo.decided:
+        old, seconds = memo.decided[key]
+        if old.verdict != Verdict.UNKNOWN or had <= seconds:
+            return old
+    r = None
     if options.engine == "auto":
         from movemo.verify.compose import check_composed
 
-        composed = check_composed(model, p, lemmas, budget, float64=options.semantics == "float64")
-        if composed is not None:
-            return composed
-    r = check_property(model, p, options, lemmas, budget)
-    if r.model_error is not None:
-        raise _ModelError(r)
+        r = check_composed(model, p, lemmas, budget, float64=options.semantics == "float64")
+    if r is None:
+        r = check_property(model, p, options, lemmas, budget)
+        if r.model_error is not None:
+            raise _ModelError(r)
+    if memo is not None:
+        memo.decided[key] = (r, had)
     return r
 
 
@@ -210,15 +247,26 @@ def check_bound(model: Model, prop: Property, options: VerifyOptions, lemmas: Le
     A run that the checks on the way find to reach a model error (a division by zero,
     SPEC 6) is the answer: ``unknown (model error: ...)`` with that run, exit status 2."""
     budget = budget or Budget(options.timeout)
+    token = _MEMO.set(_Memo())
     try:
         out = _check_bound(model, prop, options, lemmas, budget)
         if out.verdict == Verdict.UNKNOWN and out.model_error is None:
             _undefined_step(model, prop, options, lemmas, budget)
+            # no finite bound found (and no model error): one that grows for ever (a clock no
+            # edge resets) is +inf
+            sign = 1 if prop.kind == "sup" else -1
+            e = prop.target
+            assert e is not None  # the parser gives every sup/inf its expression
+            pumped = _pump_bound(model, prop, options, budget, sign, e if sign > 0 else Unary("-", e, ty=e.ty))
+            if pumped is not None:
+                return pumped
         return out
     except _ModelError as e:
         r = e.result
         return dataclasses.replace(r, query=prop.text, line=prop.line, engine="optimize", seconds=budget.elapsed(),
                                    description=prop.description, value=None, attained=None)
+    finally:
+        _MEMO.reset(token)
 
 
 UNDEFINED_DEPTH = 4    # [steps] of the last search for an undefined step, before ``unknown``
@@ -255,6 +303,13 @@ def _check_bound(model: Model, prop: Property, options: VerifyOptions, lemmas: L
     e, cond = prop.target, prop.body
     assert e is not None  # the parser gives every sup/inf its expression
     objective = e if sign > 0 else Unary("-", e, ty=e.ty)
+    if cone_of(model, [cond, objective]).clocks or any(v.type == REAL and v.range is None for v in model.variables):
+        # a clock (or unranged real) the objective reads may grow for ever: a short look first, since
+        # Optimize's unrollings and each bound's proof spend the budget before a counterexample
+        # pumps (8000303: 9 s of Optimize, then a 6 s counterexample that pumps)
+        pumped = _pump_bound(model, prop, options, budget, sign, objective, sim_seconds=PUMP_EARLY_SECONDS)
+        if pumped is not None:
+            return pumped
     ex = _Explorer(model, cond, objective, options.seed)
     best: tuple[Fraction, bool, int] | None = None   # (objective value, attained, depth)
     last = min(EXPLORE_DEPTH, options.depth)
@@ -308,11 +363,23 @@ def _check_bound(model: Model, prop: Property, options: VerifyOptions, lemmas: L
         op = ("<=" if attained else "<") if sign > 0 else (">=" if attained else ">")
         bound = _imply(cond, _cmp(op, e, v))
         text = f"A[] {to_text(bound)}"
-        if attained and _interval_top(model, objective) == value:
+        top = _interval_top(model, objective)
+        if attained and top == value:
             # no state has the objective above it: the bound holds at every step without a solver
             out = _tighten(model, prop, options, lemmas, budget, ex, sign, v, attained, at, "intervals")
             return _settle(model, prop, options, lemmas, budget, ex, sign, objective, out, exact, exact_ex)
+        # (an exact unrolling's optimum is a value some step may reach exactly: its own proof first)
+        near_top = _near_interval_top(model, prop, options, lemmas, budget, sign, value, top) \
+            if _relaxed(ex) else None
+        if near_top is not None:
+            return near_top
         r = _decide(model, Property("A[]", bound, text), options, lemmas, budget.capped(budget.left() * 2 / 3))
+        if r.verdict == Verdict.VIOLATED and r.trace is not None:
+            # a step beyond the optimum: where a clock grows for ever, it is the run that pumps
+            pumped = _pump_bound(model, prop, options, budget, sign, objective,
+                                 runs=[[st.signal_dict() for st in r.trace.steps]])
+            if pumped is not None:
+                return pumped
         if r.verdict == Verdict.VIOLATED and r.trace is not None and len(r.trace.steps) > last:
             last = len(r.trace.steps)  # a deeper step goes beyond: explore up to it
             continue
@@ -672,6 +739,44 @@ def _run_bracket(model, prop, options, lemmas, budget, sign, objective, val, inp
     return _bracketed(prop, budget, f"simulation + {r.engine} (bracket)", sign, top * sign, a * sign, trace)
 
 
+NEAR_TOP_SHARE = 1 / 3  # of the time left, for the witness search of a bracket under the interval bound
+
+
+def _near_interval_top(model, prop, options, lemmas, budget, sign, value: Fraction, top: Fraction | None
+                       ) -> QueryResult | None:
+    """The candidate ``value`` (an optimum of the over-approximated unrollings, of the
+    objective ``sign * e``) lies within :func:`_tolerance` below ``top``, the interval analysis' bound of the
+    objective at every step (:func:`_interval_top`): ``top`` is then a proved bound with no
+    solver call (8000623: ``cos(s3 * exp(3) * s0)`` with ``s0 <= 2e-9`` is at most 1, and
+    its k-induction timed out on the 40-digit candidate of the over-approximated ``cos``),
+    and a replayed step within the tolerance of it is a bracket (:func:`_bracket`, its
+    witness search capped at :data:`NEAR_TOP_SHARE`). None where ``top`` is farther, or no
+    witness is found, and in ``float64`` (the analysis is over the reals: a rounded sum may
+    pass its bound by an ulp)."""
+    if top is None or not 0 <= top - value <= _tolerance(top) or budget.left() <= 0 or \
+            options.semantics == "float64":
+        return None
+    return _bracket(model, prop, options, lemmas, budget.capped(budget.left() * NEAR_TOP_SHARE), sign,
+                    top * sign, "intervals")
+
+
+def _reachable_locations(auto) -> list[str]:
+    """The locations of ``auto`` that a path of its edges leads to from the initial one
+    (guards ignored, but for a literal ``false``): no step is in another one (8000623:
+    ``l2``'s reward ``1e6`` has no edge leading to it, while ``l0``'s ``cos(...)`` is at
+    most 1), so their rewards bound nothing."""
+    seen, todo = [auto.initial], [auto.initial]
+    while todo:
+        here = todo.pop()
+        for edge in auto.edges_from(here):
+            if isinstance(edge.guard, BoolLit) and not edge.guard.value:
+                continue
+            if edge.target not in seen:
+                seen.append(edge.target)
+                todo.append(edge.target)
+    return seen
+
+
 def _interval_top(model: Model, objective: Expr) -> Fraction | None:
     """An upper bound of ``objective`` at every reachable step, from the interval analysis of
     :mod:`movemo.verify.invariants` (variable and clock intervals, signal ranges, each
@@ -681,7 +786,8 @@ def _interval_top(model: Model, objective: Expr) -> Fraction | None:
 
     class Rewards(_Interval):
         def walk_AutoReward(self, n):
-            bs = [self.walk(loc.reward) for loc in self.model.automaton(n.automaton).locations]
+            auto = self.model.automaton(n.automaton)
+            bs = [self.walk(auto.location(name).reward) for name in _reachable_locations(auto)]
             lo = None if any(b[0] is None for b in bs) else min(b[0] for b in bs)
             hi = None if any(b[1] is None for b in bs) else max(b[1] for b in bs)
             return (lo, hi)
@@ -861,10 +967,14 @@ def _run_near(model: Model, prop: Property, options: VerifyOptions, budget: Budg
     seconds = min(NEAR_SECONDS, budget.left() / 4)
     if options.semantics == "float64" or seconds <= 0.05:
         return None
+    memo, key = _MEMO.get(), (to_text(prop.body), to_text(objective), options.depth, options.seed)
+    if memo is not None and key in memo.near and memo.near[key][1] >= seconds:
+        return memo.near[key][0]  # (a search with at least this much time found it)
     found = _inexact_extreme(model, prop.body, objective, 2 * options.depth, seconds / 2, options.seed)
-    if found is None:
-        return None
-    return _polish(model, prop.body, objective, found, seconds / 2)
+    ran = None if found is None else _polish(model, prop.body, objective, found, seconds / 2)
+    if memo is not None:
+        memo.near[key] = (ran, seconds)
+    return ran
 
 
 def _bracketed(prop, budget, engine, sign, proved: Fraction, reached: Fraction, trace) -> QueryResult:
@@ -925,3 +1035,221 @@ def _fmt(v: Fraction) -> str:
         return f"{float(v):.6g}"
     except OverflowError:
         return f"{decimal.Decimal(v.numerator) / decimal.Decimal(v.denominator):.5e}"
+
+
+# ---------------------------------------------------------------- sup = +inf: pumping
+PUMP_SECONDS = 3.0   # [s] at most, of the search for a pumping certificate before an ``unknown``
+PUMP_SETTLE = 2      # repetitions of the input run before the state the proof starts from
+PUMP_SHOWN = 3       # repetitions the trace shows after those
+PUMP_TRIES = 8       # inputs of one run tried as the repeated one (its last ones first)
+PUMP_CHECK_MS = 1500  # [ms] per Z3 check of a certificate
+PUMP_EARLY_SECONDS = 0.3  # [s] of simulated runs for the first look, before Optimize
+
+
+def _pump_bound(model: Model, prop: Property, options: VerifyOptions, budget: Budget, sign: int,
+                objective: Expr, runs: list[list[dict]] | None = None, sim_seconds: float = RUN_SECONDS
+                ) -> QueryResult | None:
+    """``sup = +inf`` (``inf = -inf``) by a pumping certificate, or None.
+
+    A clock no edge resets grows by ``dt`` every step (SPEC 3), and an objective that
+    grows with it has no bound: no ``A[] e <= v`` is ever proved, and each counterexample
+    only goes deeper (8000056's reward through a clock, 8000303's "kept growing with the
+    depth"). Runs the query met (the highest simulated run, the bounds' counterexamples)
+    are cut after one of their inputs ``u``; ``u`` is then repeated. From the exact state
+    ``S`` after the cut and :data:`PUMP_SETTLE` repetitions (so ``prev`` reads ``u`` from
+    there on; the reference semantics checked each step's environment, which with ``u``
+    and ``prev = u`` is the same at every later repetition), write ``S_t`` for ``S`` with
+    every clock that ``u``'s step does not reset raised by ``t`` (and every real variable
+    with no ``range`` that the step changes by a constant ``d``, by ``d t / dt``: ``r = r + 1``
+    on a self-loop). :func:`_pump_proof`
+    proves with Z3, for a symbolic ``t >= 0``: the step from ``S_t`` with ``u`` takes the
+    same edges, leads to ``S_{t+dt}`` (locations, the other variables and clocks
+    unchanged), evaluates no division by zero, and at ``S_{t+dt}`` φ holds and
+    ``e >= a t + b`` with ``a > 0``. By induction over the repetitions every ``S_{n dt}``
+    is reachable, so ``e`` passes every bound at a reachable step where φ holds: the
+    supremum is ``+inf``, not attained. Over the reals only: in float64 a clock stops
+    growing once ``dt`` is below half its ulp.
+
+    ``runs``: only these (a bound's counterexample, tried as the search goes on: cheap,
+    no simulation); None: the highest simulated run (``sim_seconds`` of runs) and every
+    counterexample so far."""
+    e = prop.target
+    if options.semantics == "float64" or model.dt <= 0 or budget.left() <= 0.05 or e is None:
+        return None
+    from movemo.verify import simulate
+
+    seconds = min(PUMP_SECONDS, budget.left())
+    inner = budget.capped(seconds)
+    if runs is None:
+        runs = []
+        memo = _MEMO.get()
+        if memo is not None:  # the counterexamples of the bounds tried: each went higher than the last
+            for r, _had in memo.decided.values():
+                if r.verdict == Verdict.VIOLATED and r.trace is not None and r.trace.steps:
+                    runs.append([st.signal_dict() for st in r.trace.steps])
+        runs.sort(key=len, reverse=True)
+        found = simulate.extreme(model, prop.body, objective, 2 * options.depth,
+                                 min(sim_seconds, inner.left() / 3), seed=options.seed)
+        if found is not None:
+            runs.insert(0, found[1])
+    for inputs in runs:
+        tried: list[dict] = []
+        for i in range(len(inputs) - 1, -1, -1):
+            if inner.left() <= 0 or len(tried) >= PUMP_TRIES:
+                break
+            if inputs[i] in tried:
+                continue
+            tried.append(inputs[i])
+            got = _pump_at(model, prop, sign, objective, inputs[:i + 1], inputs[i], inner)
+            if got is not None:
+                trace, pump = got
+                word = "sup = +inf" if sign > 0 else "inf = -inf"
+                rel = ">=" if sign > 0 else "<="
+                line = (f"{_fmt(pump.floor)} + {_fmt(pump.rise)} j" if sign > 0
+                        else f"{_fmt(-pump.floor)} - {_fmt(pump.rise)} j")
+                return dataclasses.replace(
+                    _result(prop, Verdict.PROVED, "pumping", budget, trace=trace,
+                            reason=f"{word}: from step {pump.start} one input repeated; at its j-th "
+                                   f"repetition {to_text(e)} {rel} {line}, for every j",
+                            attained=False, details={"certificate": pump.to_json()}),
+                    unbounded=pump)
+    return None
+
+
+def _pump_at(model: Model, prop: Property, sign: int, objective: Expr, prefix: list[dict], u: dict,
+             budget: Budget):
+    """The certificate of :func:`_pump_bound` for ``prefix`` then ``u`` repeated: ``(trace, Pump)``
+    or None. The exact run gives ``S``, the clocks ``u`` leaves growing and the candidate
+    ``a``, ``b``; :func:`_pump_proof` is the proof; the trace is the prefix and
+    ``PUMP_SETTLE + PUMP_SHOWN`` repetitions, replayed by the reference semantics."""
+    from movemo.semantics import Interpreter
+    from movemo.verify.results import Pump
+
+    it = Interpreter(model, exact=True)
+    flat = it.normalize_signals(u)
+    if not all(isinstance(v, (int, Fraction)) and not isinstance(v, bool) for v in flat.values()):
+        return None
+    results = []
+    try:
+        for sv in prefix + [u] * PUMP_SETTLE:
+            r, _why = witness.step_or_error(it, sv)
+            if r is None or witness.env_violations(r):
+                return None
+            results.append(r)
+        state = it.state()
+        after = []
+        for _ in range(2):
+            r, _why = witness.step_or_error(it, u)
+            if r is None or witness.env_violations(r):
+                return None
+            if not it.evaluate(prop.body):
+                return None
+            after.append((r, it.evaluate(objective)))
+    except witness.UNDEFINED:
+        return None
+    locs, vars_, clocks = dict(state.locations), dict(state.variables), dict(state.clocks)
+    first = after[0][0]
+    if first.locations != locs:
+        return None
+    if not all(isinstance(v, (bool, int, Fraction)) for v in list(vars_.values()) + list(clocks.values())):
+        return None
+    growing = []
+    for c in model.clocks:
+        if first.clocks[c] == clocks[c] + model.dt:
+            growing.append(c)
+        elif first.clocks[c] != clocks[c]:
+            return None
+    rates: dict[str, Fraction] = {}  # real variables (no range to leave) that change by a constant: per step
+    for v in model.variables:
+        if first.variables[v.name] != vars_[v.name]:
+            if v.type != REAL or v.range is not None:
+                return None
+            rates[v.name] = Fraction(first.variables[v.name] - vars_[v.name])
+    if not growing and not rates:
+        return None
+    try:
+        v1, v2 = (Fraction(float(v)) for _r, v in after)
+    except (TypeError, ValueError, OverflowError):
+        return None
+    if not v2 > v1:
+        return None
+    rise = Fraction((v2 - v1) / 2).limit_denominator(10 ** 6)
+    if rise <= 0:
+        return None
+    rise = min(rise, (v2 - v1) / 2)
+    slope = rise / model.dt
+    floor = Fraction(math.floor(v1)) - 1
+    edges = dict(first.fired)
+    if not _pump_proof(model, prop, objective, locs, vars_, clocks, growing, rates, flat, edges, slope, floor,
+                       budget):
+        return None
+    shown = prefix + [u] * (PUMP_SETTLE + PUMP_SHOWN)
+    w = witness.replay(model, BoolLit(False), "E<>", shown)
+    if w.undecided or w.error_step is not None or w.env_step is not None or len(w.steps) != len(shown):
+        return None
+    from movemo.verify import simulate
+
+    # the trace's query, as every bound's: φ and the value its last step reaches (φ alone
+    # where that value is irrational)
+    end = simulate.exact_end_value(model, prop.body, objective, shown)
+    e = prop.target
+    assert e is not None  # the parser gives every sup/inf its expression
+    goal = prop.body if end is None else _and(prop.body, _cmp(">=" if sign > 0 else "<=", e, end * sign))
+    trace = witness.to_trace(model, f"E<> {to_text(goal)}", w.steps)
+    pump = Pump(sign, len(prefix) + PUMP_SETTLE + 1, tuple(sorted(flat.items())), rise, floor,
+                tuple(sorted(edges.items())))
+    return trace, pump
+
+
+def _pump_proof(model: Model, prop: Property, objective: Expr, locs: dict, vars_: dict, clocks: dict,
+                growing: list[str], rates: dict[str, Fraction], sig: dict, edges: dict, slope: Fraction,
+                floor: Fraction, budget: Budget) -> bool:
+    """For every real ``t >= 0``: the step from ``S_t`` (``clocks`` with ``growing`` raised by
+    ``t``, each variable of ``rates`` by its rate times ``t / dt``; ``prev`` = ``sig``) with
+    the inputs ``sig`` fires ``edges``, leads to ``S_{t+dt}``,
+    divides by no zero, and there φ holds and the objective is ``>= slope * t + floor``:
+    the negation is unsat (Z3, over the reals; an over-approximated ``sqrt``, ``exp``, ...
+    only weakens the facts, so unsat stays a proof). The facts are first shown satisfiable
+    (at ``t = 0``), so that no inconsistent encoding proves it vacuously."""
+    enc = Encoder(model, implied=False)
+    t = z3.Real(enc._name("pump!t"))
+
+    def const(v):
+        if isinstance(v, bool):
+            return z3.BoolVal(v)
+        if isinstance(v, int):
+            return z3.IntVal(v)
+        return q(Fraction(v))
+
+    ivars = {v.name: v for v in model.variables}
+    pre_vars = {n: (z3.IntVal(int(x)) if ivars[n].type == INT and not isinstance(x, bool) else const(x))
+                for n, x in vars_.items()}
+    for n, d in rates.items():
+        pre_vars[n] = pre_vars[n] + q(d / model.dt) * t
+    pre_clocks = {c: (q(clocks[c]) + t if c in growing else q(clocks[c])) for c in enc.clocks}
+    sig_t = {el.key: q(sig[el.key]) for el in enc.elements}
+    pre = StateVars({a.name: z3.IntVal(enc.loc_index[a.name][locs[a.name]]) for a in enc.automata},
+                    {v.name: pre_vars[v.name] for v in enc.variables}, pre_clocks, dict(sig_t), True)
+    try:
+        st = enc.step(pre, PUMP_SETTLE + 1, sig_t)
+        c = enc.holds(prop.body, st)
+        e = enc.holds(objective, st)
+    except (KeyError, z3.Z3Exception):
+        return False
+    dt = q(model.dt)
+    same = [st.post.locs[a] == pre.locs[a] for a in pre.locs]
+    same += [st.post.vars[n] == (pre.vars[n] + q(rates[n]) if n in rates else pre.vars[n]) for n in pre.vars]
+    same += [st.post.clocks[k] == (pre.clocks[k] + dt if k in growing else pre.clocks[k]) for k in pre.clocks]
+    same += [st.fired[a] == (-1 if edges.get(a) is None else edges[a]) for a in st.fired]
+    defined = [z3.Not(d.condition) for d in st.divisions if d.undefined]
+    goal = z3.And(*same, *defined, c, e >= q(slope) * t + q(floor))
+    s = z3.Solver()
+    s.set("timeout", max(1, min(PUMP_CHECK_MS, budget.ms())))
+    s.add(*st.constraints, t >= 0)
+    s.push()
+    s.add(t == 0)
+    if s.check() != z3.sat:
+        return False
+    s.pop()
+    s.add(z3.Not(goal))
+    return s.check() == z3.unsat

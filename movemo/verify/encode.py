@@ -1249,6 +1249,8 @@ class _Step(StepWalker):
                 uw.context, uw.where, uw.pos = fire, f"an update of edge {e.edge.label}", e.edge.pos
                 writes = {}
                 for u in e.updates:
+                    if u.target not in (env.vars if u.kind == "variable" else env.clocks):
+                        continue  # a value cone's automaton: what nothing in the cone reads is not carried
                     v = uw.walk(u.expr)
                     (local.vars if u.kind == "variable" else local.clocks)[u.target] = v
                     writes[u.target] = v

@@ -102,9 +102,30 @@ def _reason(s) -> str:
     return r or "solver returned unknown"
 
 
+#: [ms] a check with at most this timeout runs without Z3's Gröbner-basis and Horner
+#: heuristics of nonlinear arithmetic, and so does every later check on a solver one of
+#: whose checks ran past its timeout by more than GROBNER_OVERRUN. Under a check with
+#: assumptions (the shared bases') these heuristics do not look at the timeout: fuzz seed
+#: 10000217's `A[] !A0.l0` (violated at step 1; products of `(s0 / s0) ** 4`) spent 9.2,
+#: 9.3 and 6.6 s in three 1 s tries of k = 0, 10.3 s in a 0.5 s search for an undefined
+#: step and 16 s in a 2 s k = 0 over the defined steps, and the query's 20 s ran out before
+#: BMC began; without the two each answers in 0.06-0.3 s (either alone still overran).
+#: Longer checks keep them (some nonlinear proofs need them).
+GROBNER_SHORT_MS = 2000
+GROBNER_OVERRUN = 2.0  # [s] past the timeout
+
+
 def _check(solver, budget: Budget, *assumptions):
-    solver.set("timeout", budget.ms())
-    return solver.check(*assumptions)
+    ms = budget.ms()
+    solver.set("timeout", ms)
+    plain = ms > GROBNER_SHORT_MS and not getattr(solver, "movemo_overran", False)
+    solver.set("smt.arith.nl.grobner", plain)
+    solver.set("smt.arith.nl.horner", plain)
+    t0 = time.monotonic()
+    res = solver.check(*assumptions)
+    if time.monotonic() - t0 > ms / 1000 + GROBNER_OVERRUN:
+        solver.movemo_overran = True
+    return res
 
 
 RATIONALIZE = 1.0  # [s] at most, per solver model, to find a rational one near it ...
@@ -132,6 +153,8 @@ class _Search:
     sim_seeds: int = 0            # every try (one search, resumed: see _simulate)
     rationalize_left: float = RATIONALIZE_TOTAL  # [s]
     full_environment: bool = False  # the cone keeps every assumption (see movemo.verify.cone)
+    ivt_pending: Any = None       # a certified violation kept while exact points may give a rational one
+    ivt_left: float = 2.0         # [s] what movemo.verify.ivt may spend on this query's spurious candidates
 
     def __post_init__(self):
         cone = cone_of(self.model, [self.prop.body])
@@ -218,6 +241,34 @@ def _bmc_found(search: _Search, u, m, depth: int) -> QueryResult | None:
             r = witness.replay(model, prop.body, prop.kind, inputs)
     if not r.ok and r.env_step is not None and not search.full_environment and model.assumptions:
         raise _WidenEnvironment()  # assumptions left out of the cone cannot be met: search again with them
+    if not r.ok and (u.approximated or algebraic or r.undecided):
+        from movemo.verify import ivt
+
+        # the goal may be met only where an equality holds at an irrational point: certify
+        # one by the intermediate value theorem (SPEC 5's "exists"); a rational point met
+        # on the way is an ordinary trace
+        if search.ivt_pending is not None:  # the exact points gave no rational trace: the certified one
+            return dataclasses.replace(search.ivt_pending, seconds=search.budget.elapsed())
+        t0 = time.monotonic()
+        got = ivt.find(model, prop.body, prop.kind, inputs, set(search.enc.cone.signals),
+                       budget=min(ivt.FIND_BUDGET, search.ivt_left, max(0.05, search.budget.left() / 4))
+                       ) if search.ivt_left > 0.05 else None
+        search.ivt_left -= time.monotonic() - t0
+        cert = got[1] if got is not None else None
+        if got is not None and cert is not None:
+            at = got[0]
+            verdict = Verdict.VIOLATED if prop.kind == "A[]" else Verdict.REACHABLE
+            found_ivt = QueryResult(prop.text, prop.line, verdict, "bmc", search.budget.elapsed(), None,
+                                    ivt.trace(model, prop.text, prop.body, prop.kind, at, cert), prop.description,
+                                    (*search.details.items(), ("exists", cert.text())))
+            if not u.encoder.exact_points(m):  # (the unrolling's encoder: the one BMC asks)
+                return found_ivt
+            # the engine tries the solver's exact points next: a rational trace there replays
+            # in float64 too; this one is kept for the next candidate (or the end of BMC)
+            search.ivt_pending = found_ivt
+        elif got is not None:
+            inputs = got[0]
+            r = witness.replay(model, prop.body, prop.kind, inputs)
     if not r.ok:
         if u.approximated or algebraic or r.undecided:
             search.spurious = True
@@ -800,6 +851,73 @@ def _witness_first(search: _Search):
     return None, None
 
 
+VALUE_CONE_TRY = 1.5  # [s] at most, for BMC on the query's value cone (see _value_cone_witness)
+
+
+def _value_cone_witness(search: _Search) -> QueryResult | None:
+    """A goal found by BMC on the query's value cone (:func:`movemo.verify.cone.value_cone`),
+    confirmed by replaying it on the whole model.
+
+    The query's cone holds whole automata, each with every reward and update: ``E<> A2.l3``
+    where A2's guards read three signals but its reward reads ``A0.reward`` (a ``sin``),
+    which reads the location of A5 (an ``exp``) and so on, encoded seven nonlinear
+    automata, and BMC's check at depth 3 did not end in 5 s (fuzz seed 8000292: the
+    witness is 3 steps deep). Where the query reads no reward, its value depends only on
+    the guards (and the updates of what they read) of the value cone's automata: a far
+    smaller encoding, without rewards (``rewards=False``) and without the updates of
+    what nothing in it reads. The slice is exact for the goal, but it leaves out the
+    divisions of the rest of the model, and the signals outside it are completed
+    afterwards: so a run is kept only where the exact reference semantics shows it on
+    the whole model (:func:`_trace_result`); anything else is dropped, and nothing is
+    ever concluded from a goal not found here (no verdict but a replayed trace)."""
+    if search.float64 or search.budget.left() <= 0:
+        return None
+    from movemo.verify.cone import value_cone
+    from movemo.verify.encode import Unrolling
+
+    model, prop = search.model, search.prop
+    vc = value_cone(model, [prop.body])
+    full = search.enc.cone
+    if vc.rewards or vc.total or not vc.automata or not vc.automata < full.automata:
+        return None
+    if search.full_environment:
+        vc = with_environment(model, vc)
+    budget = search.budget.capped(min(VALUE_CONE_TRY, search.budget.left() / 4))
+    try:
+        enc = search.encoder(vc, tag="vcone")
+        solver = search.solver()
+        u = Unrolling(enc, [enc.initial_state()], [], [], [])
+        for k in range(1, search.options.depth + 1):
+            if budget.left() <= 0:
+                return None
+            st = enc.step(u.states[-1], k, rewards=False)
+            u.steps.append(st)
+            u.states.append(st.post)
+            solver.add(st.constraints)
+            solver.add(st.environment)
+            solver.add([z3.Not(d.condition) for d in st.divisions if d.undefined])
+            before = len(st.divisions)
+            inv, side = search.inv(enc, st)
+            solver.add(side)
+            solver.push()
+            solver.add([z3.Not(d.condition) for d in st.divisions[before:] if d.undefined])
+            res = _check(solver, budget, z3.Not(inv))
+            if res == z3.sat:
+                m = _rational_model(solver, u.steps, solver.model(), z3.Not(inv), budget) or solver.model()
+                inputs = witness.complete_inputs(model, [dict(r.signals) for r in u.read(m)])
+                r = witness.replay(model, prop.body, prop.kind, inputs)
+                if r.ok and not r.undecided:
+                    search.details["value cone"] = vc.describe(model)
+                    return _trace_result(search, inputs, "bmc")
+            solver.pop()
+            if res != z3.unsat:
+                return None
+            solver.add(inv)  # (shortest first: the goal is not met at step k)
+    except (z3.Z3Exception, KeyError):
+        return None  # (a slice the encoder cannot build: the query goes on as before)
+    return None
+
+
 FLOAT64_KIND0_FIRST = True  # float64 A[]: k-induction with k = 0 before the reals counterexample search
 REALS_FIRST_DEPTH = 2  # float64: reals BMC depths tried first for A[] (their traces confirmed in float64) ...
 REALS_FIRST_TRY = 1.5  # [s] ... at most this long, and for E<> up to the depth bound, ...
@@ -1161,6 +1279,9 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
         if found is not None:
             return found
         bmc = probed
+        found = _value_cone_witness(search)
+        if found is not None:
+            return found
         found = _simulate_early(search) if use_sim else None
         if found is not None:
             return found
@@ -1176,6 +1297,10 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
             return _proved(search, "k-induction") if use_kind and _kind_without_runs(search) else found
         if use_kind and _kind0_defined(search):  # a first step is defined (or may be): over those
             return _proved(search, "k-induction")
+    if use_bmc and prop.kind == "A[]":  # (E<>: tried after the depth-1 probe above)
+        found = _value_cone_witness(search)
+        if found is not None:
+            return found
     held, hold = None, use_bmc and not search.float64  # (hold: the model error is still to be looked for)
     # k-induction with k >= 1 is built on its first use (most witnesses are found first)
     want_kind = use_kind and search.unknown_reason is None
@@ -1205,6 +1330,8 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
                 return _proved(search, "k-induction")
         if not (bmc and bmc.alive) and not (kind.alive if kind else want_kind):
             break
+    if search.ivt_pending is not None:  # BMC ended with a certified violation and no rational one
+        return dataclasses.replace(search.ivt_pending, seconds=search.budget.elapsed())
     if use_sim and search.sim_runs == 0 and search.budget.left() > 0:
         # BMC ended (depth bound, a gap, time): runs longer than the depth bound may
         # exist, and Spacer (next) can take all the time left

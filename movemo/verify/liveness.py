@@ -501,8 +501,31 @@ def _constant_tail(model: Model, rule: LoopRule, prefix: list[dict], judge, valu
     (a few tries, each a small Z3 query)."""
     if not prefix:
         return None
-    return _repeat_tail(model, rule, prefix, judge, values, tail, rule, None, t_end) or \
-        _repeat_tail(model, rule, prefix, judge, values, tail, _clockless(rule), _TAIL_TRIES, t_end)
+    for seed in _tail_seeds(model, prefix):
+        found = _repeat_tail(model, rule, seed, judge, values, tail, rule, None, t_end) or \
+            _repeat_tail(model, rule, seed, judge, values, tail, _clockless(rule), _TAIL_TRIES, t_end)
+        if found is not None:
+            return found
+    return None
+
+
+def _tail_seeds(model: Model, prefix: list[dict]) -> list[list[dict]]:
+    """The prefixes whose last input :func:`_constant_tail` repeats: ``prefix`` itself,
+    then ``prefix`` followed by every signal at the bottom, and at the top, of its range.
+
+    A ``-->`` counterexample path ends where ``φ`` holds, and repeating that input often
+    brings ``ψ`` back: ``(s0 < 1/3) --> A0.l0`` where A0 leaves its trap only while
+    ``s0 <= 1/3`` and the environment never lets ``s0`` decrease (fuzz seed 8000298) is
+    violated by any run that stays above 1/3 after a step below it, a loop that the
+    lasso search under the loop equivalence never closes (a clock grows for ever), but
+    ``s0 = 0.45`` repeated, with the clock tail's proof, does. Every candidate is checked
+    like any lasso (:func:`check_lasso`): an input the environment refuses ends it."""
+    seeds = [prefix]
+    for side in (0, 1):
+        corner = {el.key: (el.lo, el.hi)[side] for el in model.signal_elements}
+        if corner != prefix[-1]:
+            seeds.append([*prefix, corner])
+    return seeds
 
 
 def _repeat_tail(model: Model, rule: LoopRule, prefix: list[dict], judge, values, tail: int, keyed: LoopRule,

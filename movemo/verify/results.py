@@ -16,7 +16,7 @@ from typing import Any
 from movemo.trace import EXACT_DIGITS, Trace, _fits, _put, _short_decimal, exact_text, json_number  # noqa: F401  (kept importable for older callers)
 from movemo.trace import Step as TraceStep
 
-__all__ = ["Verdict", "VerifyOptions", "QueryResult", "Trace", "TraceStep", "InternalError",
+__all__ = ["Verdict", "VerifyOptions", "QueryResult", "Pump", "Trace", "TraceStep", "InternalError",
            "json_number", "exact_text", "EXACT_DIGITS", "SEMANTICS", "combine_semantics"]
 
 
@@ -99,6 +99,29 @@ class VerifyOptions:
 
 
 @dataclass(frozen=True)
+class Pump:
+    """The certificate of ``sup = +inf`` (``inf = -inf``, SPEC 4): from step ``start`` of the
+    result's trace on, every step has the input ``inputs``; the ``j``-th such step (``j`` from
+    0) takes the edges ``edges`` (automaton -> edge index, None: none), has φ true and
+    ``e >= floor + rise * j`` (sup; ``e <= -(floor + rise * j)`` for inf), for every ``j``
+    (proved for all of them, not only those the trace shows)."""
+
+    sign: int                                  # 1: sup = +inf; -1: inf = -inf
+    start: int                                 # the first step (1-based) of the repeated input
+    inputs: tuple[tuple[str, Fraction], ...]   # flat signal key -> value, each repetition
+    rise: Fraction                             # > 0: the slope of the lower bound, per repetition
+    floor: Fraction                            # the lower bound at the first repetition
+    edges: tuple[tuple[str, int | None], ...]
+
+    def to_json(self) -> dict:
+        return {"from_step": self.start, "input": {k: json_number(v) for k, v in self.inputs},
+                "input_exact": {k: exact_text(v) for k, v in self.inputs},
+                "rise": json_number(self.rise), "rise_exact": exact_text(self.rise),
+                "floor": json_number(self.floor), "floor_exact": exact_text(self.floor),
+                "edges": dict(self.edges)}
+
+
+@dataclass(frozen=True)
 class QueryResult:
     """The answer to one query (one row of SPEC section 6)."""
 
@@ -125,6 +148,9 @@ class QueryResult:
     # but not shown tight): ``(lo, hi)`` with the value in it; for sup ``hi`` is proved at every
     # step and ``trace`` reaches ``lo`` or more (inf: ``lo`` proved, ``trace`` reaches ``hi``)
     bracket: tuple[Fraction, Fraction] | None = None
+    # sup = +inf / inf = -inf: the pumping certificate (``value`` is None; JSON has no infinity:
+    # ``"value": null, "value_exact": "+inf"``, not attained)
+    unbounded: Pump | None = None
 
     @property
     def differs(self) -> bool:
@@ -145,6 +171,11 @@ class QueryResult:
             out["value"] = json_number(self.value)
             out["value_exact"] = exact_text(self.value)
             out["attained"] = bool(self.attained)
+        if self.unbounded is not None:
+            out["value"] = None
+            out["value_exact"] = "+inf" if self.unbounded.sign > 0 else "-inf"
+            out["attained"] = False
+            out["unbounded"] = self.unbounded.to_json()
         if self.bracket is not None:
             out["bracket"] = [json_number(self.bracket[0]), json_number(self.bracket[1])]
             out["bracket_exact"] = [exact_text(self.bracket[0]), exact_text(self.bracket[1])]

@@ -18,6 +18,14 @@ def answer(model, query: str, options: VerifyOptions = FAST):
 def assert_replays(model, result) -> None:
     """The trace shows what its verdict claims, in the exact reference semantics."""
     prop = parse_property(result.query, model)
+    if result.trace.exists is not None:  # the last step stands for an irrational point (SPEC 5)
+        from movemo.trace import exact_signals
+        from movemo.verify import ivt
+
+        inputs = [exact_signals(s, model) for s in result.trace.steps]
+        why = ivt.check(model, prop.body, prop.kind, inputs, result.trace.exists)
+        assert why is None, (result.query, why)
+        return
     it = exact_interpreter(model)
     for step in result.trace.steps:
         r = it.step(step.signal_dict())

@@ -135,11 +135,13 @@ def test_timeout_is_unknown():
     assert r.reason
 
 
-def test_spurious_counterexample_is_unknown():
+def test_spurious_counterexample_is_certified():
     """exp(y) == 1.2 with y = x - x*x needs y = ln 1.2, met only at an irrational x: the
-    solver finds it through the over-approximated exp, no rational input replays it,
-    and the answer is unknown. (exp(y) <= 2 was this test's query: y's interval is
-    [-1, 1], but the Padé bounds of exp in y itself now prove it.)"""
+    solver finds it through the over-approximated exp and no rational input replays it;
+    the violation is certified by the intermediate value theorem (movemo/verify/ivt.py;
+    it was unknown before: tests/verify/test_ivt.py has a goal that stays unknown).
+    (exp(y) <= 2 was this test's query: y's interval is [-1, 1], but the Padé bounds of
+    exp in y itself now prove it.)"""
     b = ModelBuilder("spurious")
     b.signal("x", 0, 1)
     b.variable("y", "real", 0)
@@ -148,8 +150,8 @@ def test_spurious_counterexample_is_unknown():
     a.edge("s", "s", do=["y = x - x * x"])
     m = b.build()
     r = answer(m, "A[] reward != 1.2")
-    assert r.verdict == Verdict.UNKNOWN, r
-    assert "spurious" in r.reason
+    assert r.verdict == Verdict.VIOLATED, r
+    assert r.trace.exists is not None and r.trace.exists.atom == "reward != 1.2"
     assert answer(m, "A[] reward <= 2").verdict == Verdict.PROVED
 
 

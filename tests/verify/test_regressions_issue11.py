@@ -294,9 +294,15 @@ automata:
 
 @pytest.mark.parametrize("query", ["E<> A.s1 && v * v * x == 3", "E<> reward == 2 && x * y == 1"])
 def test_rational_witness_after_an_irrational_one(query):
-    """Depth 1 needs x = 3^(1/3) (or sqrt 2): only depth 2 has rational witnesses."""
+    """Depth 1 needs x = 3^(1/3) (or sqrt 2): only depth 2 has rational witnesses. (One
+    equality at step 1 is certified there by the intermediate value theorem instead,
+    movemo/verify/ivt.py: a 1-step trace with "exists"; two at once are not.)"""
     r = ask(loads_model(IRRATIONAL, "m.yaml"), query)
-    assert r.verdict == Verdict.REACHABLE and len(r.trace.steps) == 2, r
+    assert r.verdict == Verdict.REACHABLE, r
+    if r.trace.exists is not None:
+        assert len(r.trace.steps) == 1 and "&&" not in r.trace.exists.atom, r
+    else:
+        assert len(r.trace.steps) == 2, r
 
 
 @settings(max_examples=6, deadline=None)
