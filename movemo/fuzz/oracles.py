@@ -708,6 +708,9 @@ def bound_claim(prop, value: Fraction, attained: bool):
 def check_bound_trace(model: Model, prop, value: Fraction, trace_json: dict) -> list[str]:
     """An attained ``sup``/``inf`` comes with a trace: legal steps, and at its last step φ
     holds and ``e`` equals the value (within 1e-12 relative where cos, sin, ... are used)."""
+    certified = _certified_reach(model, prop, trace_json, ">=" if prop.kind == "sup" else "<=", value)
+    if certified is not None:
+        return certified
     problems, got = _bound_trace_end(model, prop, trace_json)
     if problems:
         return problems
@@ -738,10 +741,13 @@ def check_bracket_trace(model: Model, prop, lo: Fraction, hi: Fraction, trace_js
     """A bracket's trace: legal steps, φ at its last step, and ``e`` there reaching the
     bracket's other end (``>= lo`` for sup, ``<= hi`` for inf; 1e-12 relative slack
     where cos, sin, ... are used): the value lies in the bracket because a run reaches it."""
+    end = lo if prop.kind == "sup" else hi
+    certified = _certified_reach(model, prop, trace_json, ">=" if prop.kind == "sup" else "<=", end)
+    if certified is not None:
+        return certified
     problems, got = _bound_trace_end(model, prop, trace_json)
     if problems:
         return problems
-    end = lo if prop.kind == "sup" else hi
     slack = abs(end) * TRANSCENDENTAL_SLACK if uses_transcendental(model) else Fraction(0)
     reached = got >= end - slack if prop.kind == "sup" else got <= end + slack
     side = ">=" if prop.kind == "sup" else "<="
@@ -797,6 +803,27 @@ def check_unbounded_trace(model: Model, prop, trace_json: dict, pump_json: dict,
             line = float((floor + rise * (n - start)) * sign)
             return [f"step {n}: {to_text(prop.target)} = {float(e * sign)!r}, off the certificate's line {line!r}"]
     return []
+
+
+def _certified_reach(model: Model, prop, trace_json: dict, op: str, value: Fraction) -> list[str] | None:
+    """None where the trace has no ``"exists"`` (SPEC 5); else the problems of its
+    certificate for ``φ && e op value`` at its last step: a value reached only at an
+    irrational point (``inf`` 0 where ``5 != s0 ** 4 * 3.1`` keeps the reward 0 at
+    ``s0 = (5 / 3.1) ** (1/4)`` only: fuzz seed 11000010) is reached somewhere in the
+    certificate's interval, not at the midpoint the trace records."""
+    from movemo.lang.expr import BOOL, REAL, Binary, Num
+    from movemo.trace import exact_signals
+    from movemo.verify import ivt
+    from movemo.verify.results import Trace
+
+    trace = Trace.from_json(json.loads(json.dumps(trace_json)), model)
+    if trace.exists is None:
+        return None
+    body = Binary("&&", prop.body, Binary(op, prop.target, Num(value, ty=REAL), ty=BOOL), ty=BOOL)
+    why = ivt.check(model, body, "E<>", [exact_signals(s, model) for s in trace.steps], trace.exists)
+    if why is None:
+        return []
+    return [f"the \"exists\" certificate is refused for {prop.kind} {op} {float(value)!r}: {why}"]
 
 
 def _bound_trace_end(model: Model, prop, trace_json: dict) -> tuple[list[str], Fraction]:

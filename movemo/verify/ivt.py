@@ -44,8 +44,12 @@ __all__ = ["find", "check", "certified_steps", "trace", "atoms", "FIND_BUDGET", 
 
 #: [s] what :func:`find` may spend on one spurious candidate
 FIND_BUDGET = 1.0
-#: the certified segment's width, relative to the signal's range
+#: the certified segment's width, relative to the signal's range, and at most ABS_WIDTH
+#: times the magnitude of its end (at least 1): a ball wider than 2^-20 is refused
+#: (movemo.balls.MAX_RADIUS), and a range of [-1e9, 1e9] made 2^-40 of it 1.8e-3 (fuzz
+#: seed 11000032: an ``assume`` that holds only at ``s1 = exp(2) - 1e-9``)
 WIDTH = Fraction(1, 2 ** 40)
+ABS_WIDTH = Fraction(1, 2 ** 40)
 #: points scanned over the signal's range (besides the candidate's own value)
 SCAN = 16
 
@@ -372,7 +376,8 @@ def find(model: Model, body: ex.Expr, kind: str, inputs: list[dict], keys: set[s
             pairs = [(p, q) for (p, dp), (q, dq) in itertools.pairwise(values) if (dp > 0) != (dq > 0)]
             pairs.sort(key=lambda pq: min(abs(pq[0] - v0), abs(pq[1] - v0)))
             for p, q in pairs:
-                seg = segment(node, first, el.key, p, q, (el.hi - el.lo) * WIDTH)
+                width = min((el.hi - el.lo) * WIDTH, ABS_WIDTH * max(1, abs(p), abs(q)))
+                seg = segment(node, first, el.key, p, q, width)
                 if seg is None:
                     continue
                 p, q = seg
