@@ -376,7 +376,7 @@ def find(model: Model, body: ex.Expr, kind: str, inputs: list[dict], keys: set[s
             pairs = [(p, q) for (p, dp), (q, dq) in itertools.pairwise(values) if (dp > 0) != (dq > 0)]
             pairs.sort(key=lambda pq: min(abs(pq[0] - v0), abs(pq[1] - v0)))
             for p, q in pairs:
-                width = min((el.hi - el.lo) * WIDTH, ABS_WIDTH * max(1, abs(p), abs(q)))
+                width = min((el.hi - el.lo) * WIDTH, ABS_WIDTH * max(Fraction(1), abs(p), abs(q)))
                 seg = segment(node, first, el.key, p, q, width)
                 if seg is None:
                     continue
