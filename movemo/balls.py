@@ -21,13 +21,19 @@ from __future__ import annotations
 import math
 from fractions import Fraction
 
-from movemo.semantics import EXP_EXACT_TINY, ExactOps
+from movemo.semantics import EXP_EXACT_MAX, EXP_EXACT_TINY, ExactOps
 
 __all__ = ["Ball", "Undecided", "CheckedExactOps", "centers"]
 
 #: relative error bound of one mpmath result at 60 digits (about 2^-199): 2^-180 leaves room
 RESULT_ERROR = Fraction(1, 2 ** 180)
-#: a ball wider than this is not worth carrying on: every comparison near it is undecided
+#: a ball wider than this times its magnitude (at least 1) is not worth carrying on: every
+#: comparison near it is undecided. Relative, not absolute: ``exp(exp(5))`` (2.9e64, its
+#: 60-digit error bound 1.4e13) is decided against every constant a model writes, and an
+#: absolute bound left every replay of such a model undecided at step 1, so each of its
+#: queries ended unknown (fuzz seed 12000203: 4 queries). Only a refusal: the enclosures
+#: hold for every radius (a function of a ball wider than 1 is refused in
+#: :meth:`CheckedExactOps.fn`, where the Lipschitz bounds need it).
 MAX_RADIUS = Fraction(1, 2 ** 20)
 
 
@@ -57,7 +63,7 @@ def _parts(x) -> tuple[Fraction, Fraction]:
 def _ball(c: Fraction, r: Fraction, key: tuple | None = None):
     if r == 0:
         return c
-    if r > MAX_RADIUS:
+    if r > MAX_RADIUS * max(Fraction(1), abs(c)):
         raise Undecided(f"the error bound of a value computed through cos, sin, ... grew to {_show(r)}")
     return Ball(c, _up(r), key)
 
@@ -223,6 +229,23 @@ class CheckedExactOps(ExactOps):
             raise ZeroDivisionError("division by zero in the model")
         return a / b
 
+    @staticmethod
+    def _increasing(name: str, c: Fraction, r: Fraction):
+        """``exp``, ``tanh`` or ``sqrt`` of ``c ± r`` for a radius past 1 (their Lipschitz
+        bounds above need ``r <= 1``): the three increase, so the values on the ball lie
+        between those at its ends, each with its 60-digit error. ``tanh(exp(exp(5)))``
+        (an argument of 2.9e64 ± 1.4e13) is then 1 within 2^-180 (fuzz seed 12000203).
+        The center stays the 60-digit value at ``c``, as the unchecked replay has it."""
+        if name == "exp" and c + r > EXP_EXACT_MAX:
+            raise Undecided("an exp argument may pass the exact evaluation's range within its error bound")
+        y = ExactOps.fn(name, c)
+        lo_arg, hi_arg = c - r, c + r
+        # (exp below -EXP_EXACT_MAX stands in a value above the true one: 0 bounds it below)
+        lo = Fraction(0) if name == "exp" and lo_arg < -EXP_EXACT_MAX else ExactOps.fn(name, lo_arg)
+        hi = ExactOps.fn(name, hi_arg)
+        lo, hi = lo - abs(lo) * RESULT_ERROR, hi + abs(hi) * RESULT_ERROR
+        return _ball(y, max(y - lo, hi - y))
+
     @classmethod
     def fn(cls, name: str, x):
         c, r = _parts(x)
@@ -231,6 +254,8 @@ class CheckedExactOps(ExactOps):
                 raise ValueError(f"sqrt of a negative number ({_show(c, '.17g')})")
             raise Undecided("a sqrt argument computed through cos, sin, ... may be negative within its error bound")
         if r > 1:
+            if name in ("exp", "tanh", "sqrt"):
+                return cls._increasing(name, c, r)
             raise Undecided("an argument's error bound is too large")
         y = ExactOps.fn(name, c)
         exact = r == 0 and (c == 0 or (name == "sqrt" and y * y == c) or (name == "exp" and y == EXP_EXACT_TINY))
