@@ -264,8 +264,21 @@ def search(model: Model, body, kind: str, depth: int, runs: int, seed: int = 0, 
                 error = error or (f"{type(e).__name__}: {e}", Run(tuple(steps), k))
                 break
             if hit:
+                if exact and not _confirmed(model, body, kind, steps):
+                    break   # a hit of the 60-digit evaluation only: this run ends, the search goes on
                 return SearchResult(Run(tuple(steps), k), error, n_runs, total)
     return SearchResult(None, error, n_runs, total)
+
+
+def _confirmed(model: Model, body, kind: str, steps: list[dict]) -> bool:
+    """Whether a run the 60-digit evaluation shows meeting the goal shows it over the reals
+    too (:func:`movemo.verify.witness.replay`: every comparison decided by error bounds).
+    ``exp(s0)`` at ``s0 = 1e-70`` is 1 at 60 digits, so ``assume s0 / s0 >= exp(s0)`` held
+    for the search there, while over the reals no ``s0`` in ``(0, 1]`` meets it and the
+    model has no run at all: fuzz seed 12000461's vacuous ``proved`` was counted unsound."""
+    from movemo.verify import witness
+
+    return witness.replay(model, body, kind, [dict(s) for s in steps]).ok
 
 
 def random_runs(model: Model, n_runs: int, depth: int, seed: int = 0) -> list[list[dict]]:
