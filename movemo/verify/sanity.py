@@ -1071,8 +1071,14 @@ def _round_up(x: Fraction) -> Fraction:
     """``x`` rounded up to two significant decimal digits (a margin a person can write)."""
     if x <= 0:
         return Fraction(0)
-    e = math.floor(math.log10(float(x))) - 1
-    scale = Fraction(10) ** e
+    # (the decimal exponent from the digits, not float(x): 1e-400 is 0.0 in float64 and
+    # log10 of it raised, fuzz seed 13000078; 1e400 would overflow)
+    e = len(str(x.numerator)) - len(str(x.denominator))
+    while Fraction(10) ** e > x:
+        e -= 1
+    while Fraction(10) ** (e + 1) <= x:
+        e += 1
+    scale = Fraction(10) ** (e - 1)
     return math.ceil(x / scale) * scale
 
 
