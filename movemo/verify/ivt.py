@@ -237,7 +237,6 @@ def _certify(model: Model, body: ex.Expr, kind: str, inputs: list[dict], cert: E
         return f"the atom is evaluated {len(ev.seen)} times at step {k}, not once", []
     if not met:
         return f"the goal does not hold on the segment with {cert.atom} taken as true", []
-    ev.atom = node
     signs = []
     for v in (lo, hi):
         d = _point(it, state, sv, key, v, body_d)
