@@ -110,7 +110,12 @@ def _reason(s) -> str:
 #: 9.3 and 6.6 s in three 1 s tries of k = 0, 10.3 s in a 0.5 s search for an undefined
 #: step and 16 s in a 2 s k = 0 over the defined steps, and the query's 20 s ran out before
 #: BMC began; without the two each answers in 0.06-0.3 s (either alone still overran).
-#: Longer checks keep them (some nonlinear proofs need them).
+#: Tangent lemmas go off with them: with the lemma terms built before the fork (as the
+#: runner does), the same query's 2 s k = 0 over the defined steps, Gröbner and Horner
+#: off, still took 11.2 s (``reason_unknown`` "canceled": the timeout fired, the tangent
+#: lemmas did not look at it); without tangents it ends at 2.1 s and the query is
+#: violated in 3 s instead of 12.5 s. Longer checks keep all three (some nonlinear proofs
+#: need them).
 GROBNER_SHORT_MS = 2000
 GROBNER_OVERRUN = 2.0  # [s] past the timeout
 
@@ -121,6 +126,7 @@ def _check(solver, budget: Budget, *assumptions):
     plain = ms > GROBNER_SHORT_MS and not getattr(solver, "movemo_overran", False)
     solver.set("smt.arith.nl.grobner", plain)
     solver.set("smt.arith.nl.horner", plain)
+    solver.set("smt.arith.nl.tangents", plain)
     t0 = time.monotonic()
     res = solver.check(*assumptions)
     if time.monotonic() - t0 > ms / 1000 + GROBNER_OVERRUN:

@@ -117,14 +117,22 @@ def signal_runs(model, max_steps: int, floats_only: bool = False):
 
 
 def exact_run(model, seq) -> list:
-    """The exact interpreter's steps on ``seq``, up to the first model error."""
+    """The exact interpreter's steps on ``seq``, up to the first model error or the
+    first step outside the environment (a signal out of range, an ``assume`` false): the
+    runs the verifier speaks of. The encoder bounds a step's inputs by the ranges the
+    assumptions imply (``Encoder(implied=True)``), so a step the assumptions exclude has
+    no successor in ``u.constraints`` (s1 = 1 - 1e-9 under ``abs(s0) >= s1`` with
+    s0 = 0: ``exp(s1)`` was bounded to [1, 1])."""
     it = Interpreter(model, exact=True)
     out = []
     for sv in seq:
         try:
-            out.append(it.step(sv))
+            r = it.step(sv)
         except MODEL_ERRORS:
             break
+        if any(v.startswith(("assumption violated", "signal ")) for v in r.violations):
+            break
+        out.append(r)
     return out
 
 
