@@ -190,7 +190,7 @@ def values_close(a: Any, b: Any, rtol: float = REWARD_RTOL) -> bool:
     """Numbers equal up to ``rtol`` (relative, absolute near 0); others by ``==``."""
     if isinstance(a, bool) or isinstance(b, bool) or not _is_num(a) or not _is_num(b):
         return a == b
-    fa, fb = float(a), float(b)
+    fa, fb = _plain(a), _plain(b)
     return math.isclose(fa, fb, rel_tol=rtol, abs_tol=rtol)
 
 
@@ -198,16 +198,24 @@ def _is_num(v: Any) -> bool:
     try:
         float(v)
         return True
+    except OverflowError:  # an exact number past float64 (see _plain)
+        return True
     except (TypeError, ValueError):
         return False
 
 
 def _plain(v: Any) -> Any:
-    """JSON value of an interpreter value (Fractions as floats)."""
+    """JSON value of an interpreter value (Fractions as floats). An exact value past
+    float64's largest (an int variable multiplied by 100 at every step of a 200-step
+    trace, fuzz seed 14000673) is the infinity of its sign, as rounding it gives;
+    replay.json writes it ``"inf"`` like the float run's own."""
     if isinstance(v, bool):
         return v
     if isinstance(v, (int, float)) or hasattr(v, "numerator"):
-        return float(v)
+        try:
+            return float(v)
+        except OverflowError:
+            return math.inf if v > 0 else -math.inf
     return v
 
 
@@ -255,7 +263,7 @@ def _compare(label: str, recorded: dict, got: dict, numeric: bool) -> list[str]:
         have = got[key]
         ok = values_close(want, have) if numeric else want == have
         if not ok:
-            shown = float(want) if isinstance(want, Fraction) else want  # as the JSON number reads
+            shown = _plain(want) if isinstance(want, Fraction) else want  # as the JSON number reads
             out.append(f"{label} {key}: trace {shown!r}, replay {have!r}")
     return out
 
@@ -344,7 +352,7 @@ def _with_lasso(result: ReplayResult, model: Model, prop: Property, doc: TraceDo
     info = {"loop_start": k, "loop_length": n - k + 1, "closes": problem is None, "problem": problem,
             "checked_by": "exact reference semantics (movemo.verify.liveness.check_lasso)",
             "reward_loops": None if problem is not None else reward_problem is None,
-            "loop_reward": float(loop_reward) if repeats else None,
+            "loop_reward": _plain(loop_reward) if repeats else None,
             "loop_reward_exact": str(loop_reward) if repeats else None,
             "reward_problem": reward_problem,
             "monitor_rounds": 0, "monitor_repeats": None, "monitor_difference": None}
@@ -354,7 +362,7 @@ def _with_lasso(result: ReplayResult, model: Model, prop: Property, doc: TraceDo
         # rounds are compared on locations only
         rounds, diff = _monitor_rounds(model, doc, steps[k - 1:], cone, monitor, rewards=reward_problem is None)
         info.update(monitor_rounds=rounds, monitor_repeats=diff is None, monitor_difference=diff)
-        paid = (f"sums to {float(loop_reward):.6g}" if repeats else
+        paid = (f"sums to {_plain(loop_reward):.6g}" if repeats else
                 f"but the reward does not repeat with it ({reward_problem})")
         msg = (f"{result.message}; the loop (steps {k}..{n}) closes (exact), {paid}, "
                f"and the monitor " + ("repeats it" if diff is None else f"does NOT repeat it ({diff})")

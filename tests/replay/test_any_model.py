@@ -307,3 +307,47 @@ def test_simulator_values_outside_the_model_range_are_notes_not_warnings(tmp_pat
     assert not [w for w in recwarn if "outside its declared range" in str(w.message)]
     assert [u["achieved"] for u in rep.facts["sim"]["unmatched"]] == [1.0]
     assert any("damage" in n and "outside its declared range" in n for n in rep.facts["sim"]["notes"])
+
+
+GROWTH = """\
+movemo: 1
+name: growth
+dt: 1
+signals:
+  x: [0, 1]
+variables:
+  n: {type: int, init: 1}
+clocks: [c]
+automata:
+  A:
+    initial: l0
+    locations:
+      l0: {reward: "x"}
+    edges:
+      - {from: l0, to: l0, do: ["n = n * 1000000"]}
+reward: sum
+"""
+
+
+def test_replay_of_a_value_past_float64_writes_its_json_and_plot(tmp_path):
+    """An int variable times 10^6 at every step passes float64's largest at step 52 of a
+    60-step counterexample (fuzz seed 14000673, ``n0 = n0 * 100``): the replay raised
+    OverflowError converting the exact value for replay.json; it is ``"inf"`` there now,
+    and the float run's departure from the exact one is reported, not a crash."""
+    (tmp_path / "m.yaml").write_text(GROWTH)
+    (tmp_path / "q.q").write_text("A[] c < 60\n")
+    v = CliRunner().invoke(cli, ["verify", str(tmp_path / "m.yaml"), str(tmp_path / "q.q"), "--json",
+                                 "--no-sanity", "--jobs", "1"])
+    assert v.exit_code == 1, v.output
+    res = json.loads(v.output)["results"][0]
+    assert res["verdict"] == "violated" and len(res["trace"]["steps"]) == 60
+    (tmp_path / "t.json").write_text(json.dumps(res["trace"]))
+    r = CliRunner().invoke(cli, ["replay", str(tmp_path / "t.json"), "--model", str(tmp_path / "m.yaml"),
+                                 "--no-sim", "--out", str(tmp_path / "out")])
+    assert r.exit_code == 0, r.output
+    doc = json.loads((tmp_path / "out" / "replay.json").read_text())
+    assert doc["summary"]["status"] == "reproduced"
+    assert (tmp_path / "out" / "plot.png").read_bytes().startswith(PNG)
+    last = doc["replay"]["steps"][-1]
+    assert last["exact"]["variables"]["n"] == "inf"
+    assert last["trace"]["variables"]["n"] == 10 ** 360  # the trace keeps it exact
