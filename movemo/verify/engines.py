@@ -1232,10 +1232,19 @@ def _hold_model_error(search: _Search, budget: Budget) -> QueryResult | None:
     where they give no verdict (the defined runs first, as before)."""
     if budget.left() <= 0:
         return None
-    held = _model_error_search(search, min(budget.left(), MODEL_ERROR_TRY / 3))
+    held = _model_error_search(search, min(budget.left(), MODEL_ERROR_TRY / 3), query=True)
     if held is not None:
         search.budget = search.budget.capped(ERROR_HELD_MORE)
+        if held_sink is not None:
+            held_sink(search.prop, held)
     return held
+
+
+held_sink: Any = None
+"""Called with ``(prop, result)`` when a query holds a model error as its answer (set by
+:mod:`movemo.verify.runner` in its workers): a worker killed at the budget's end because
+a Z3 check did not keep to its timeout still answers with the error, not ``timeout``
+(fuzz seed 15000829: the error held at 2.8 s of 20, then one 2 s check ran 17 s)."""
 
 
 def check_property(model: Model, prop: Property, options: VerifyOptions, lemmas: Lemmas,

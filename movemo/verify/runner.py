@@ -50,6 +50,7 @@ from typing import Any
 
 from movemo.lang.model import Model
 from movemo.lang.properties import Property
+from movemo.verify import engines
 from movemo.verify.cone import cone_of
 from movemo.verify.engines import Budget, Lemmas, check_property
 from movemo.verify.invariants import prepare_lemma_terms
@@ -224,6 +225,27 @@ class Interrupted(KeyboardInterrupt):
         self.results = results
 
 
+class _Worker:
+    """This worker's pipe and current task (set in the worker process only), for
+    :func:`_send_held`."""
+    conn: Any = None
+    task: Any = None
+    t0 = 0.0
+    prop: Property | None = None  # the query that may publish a held answer (see _check)
+
+
+def _send_held(prop: Property, result: QueryResult) -> None:
+    """An answer the query holds (a model error found while the engines go on): sent to
+    the parent, which gives it if the worker is killed before its final answer. Only the
+    task's own query (not a part that a bound or liveness query asks)."""
+    if _Worker.conn is not None and prop is _Worker.prop:
+        with contextlib.suppress(OSError, BrokenPipeError, ValueError):
+            _Worker.conn.send(("held", _Worker.task, result, time.perf_counter() - _Worker.t0))
+
+
+engines.held_sink = _send_held
+
+
 def _worker(conn, run: Callable[[Any], Any], parent_pid: int, inherited) -> None:
     _die_with_parent(parent_pid, inherited)
     while True:
@@ -234,6 +256,7 @@ def _worker(conn, run: Callable[[Any], Any], parent_pid: int, inherited) -> None
         if task is None:
             return
         t0 = time.perf_counter()
+        _Worker.conn, _Worker.task, _Worker.t0 = conn, task, t0
         try:  # a result that cannot be sent (pickled) is an error too
             conn.send(("ok", task, run(task), time.perf_counter() - t0))
         except BaseException:  # noqa: BLE001
@@ -256,6 +279,7 @@ class _Slot:
             child.close()
             _Slot.started_s += time.perf_counter() - t0
         self.task = None
+        self.held: Any = None  # the task's held answer (see _send_held)
         self.started = 0.0
         self.keys: set = set()
 
@@ -316,6 +340,7 @@ def _dispatch(pending: deque, slots: list, ctx, run, jobs: int, key_of, capped, 
             slot = _Slot(ctx, run, slots)
             slots.append(slot)
         slot.task = task
+        slot.held = None
         if key_of is not None:
             slot.keys.add(key_of(task))
         slot.started = time.monotonic()
@@ -364,9 +389,12 @@ def run_tasks(tasks: list, run: Callable[[Any], Any], timeout_of: Callable[[Any]
                     try:
                         status, task, value, took = s.conn.recv()
                     except (EOFError, OSError):
-                        results[s.task] = on_timeout(s.task, "the worker process died")
+                        results[s.task] = _held_or(s, on_timeout, "the worker process died", timeout_of)
                         s.kill()
                         slots.remove(s)
+                        continue
+                    if status == "held":  # the task goes on; this is its answer if it is killed
+                        s.held = value
                         continue
                     if status == "error":
                         raise InternalError(f"verifier failed on task {task!r}:\n{value}")
@@ -375,7 +403,7 @@ def run_tasks(tasks: list, run: Callable[[Any], Any], timeout_of: Callable[[Any]
                         seconds[task] = took
                     s.task = None
                 elif time.monotonic() > s.started + timeout_of(s.task) + GRACE:
-                    results[s.task] = on_timeout(s.task, "timeout")
+                    results[s.task] = _held_or(s, on_timeout, "timeout", timeout_of)
                     s.kill()
                     slots.remove(s)
     except KeyboardInterrupt as e:  # the workers are killed below; the caller may report these
@@ -388,6 +416,17 @@ def run_tasks(tasks: list, run: Callable[[Any], Any], timeout_of: Callable[[Any]
         if seconds is not None:
             seconds["worker_start"] = _Slot.started_s - forks0
     return results
+
+
+def _held_or(s: _Slot, on_timeout: Callable[[Any, str], Any], why: str, timeout_of: Callable[[Any], float]):
+    """The answer of a task whose worker ended without one: its held answer (with the
+    time it ran), else ``on_timeout``'s."""
+    if s.held is None:
+        return on_timeout(s.task, why)
+    held = s.held
+    if dataclasses.is_dataclass(held) and hasattr(held, "seconds"):
+        held = dataclasses.replace(held, seconds=min(timeout_of(s.task), time.monotonic() - s.started))
+    return held
 
 
 def verify_properties(model: Model, props, options: VerifyOptions | None = None,
@@ -540,7 +579,11 @@ def _check(model: Model, prop: Property, options: VerifyOptions, lemmas: Lemmas,
         composed = check_composed(model, prop, lemmas, budget, float64=options.semantics == "float64")
         if composed is not None:
             return composed
-    r = check_property(model, prop, options, lemmas, budget)
+    _Worker.prop = prop  # (its held model error is sent to the parent: _send_held)
+    try:
+        r = check_property(model, prop, options, lemmas, budget)
+    finally:
+        _Worker.prop = None
     if r.verdict == Verdict.VIOLATED and r.trace is not None and budget.left() > 0 and options.semantics == "reals":
         import z3
 
