@@ -424,7 +424,7 @@ def _held_or(s: _Slot, on_timeout: Callable[[Any, str], Any], why: str, timeout_
     if s.held is None:
         return on_timeout(s.task, why)
     held = s.held
-    if dataclasses.is_dataclass(held) and hasattr(held, "seconds"):
+    if isinstance(held, QueryResult):
         held = dataclasses.replace(held, seconds=min(timeout_of(s.task), time.monotonic() - s.started))
     return held
 
