@@ -154,6 +154,7 @@ class _Search:
     details: dict = field(default_factory=dict)
     full_budget: Budget = None    # type: ignore[assignment]  # ``budget`` plus the simulation's reserve
     pools: Any = None             # the simulation's inputs (built on first use)
+    pools_again: bool = False     # built again after a deadline cut them short (see _simulate)
     falsifier: Any = None         # the simulation's runs, resumed by every try (built on first use)
     sim_runs: int = 0             # the simulation's tries after the solvers started (see _bmc_next)
     sim_seeds: int = 0            # every try (one search, resumed: see _simulate)
@@ -1025,6 +1026,12 @@ def _simulate(search: _Search, seconds: float, early: bool = False,
     t0 = time.monotonic()
     if search.pools is None:
         search.pools = simulate.input_pools(search.model, search.prop.body, t0 + seconds * 0.3)
+    elif not early and not search.pools.complete and not search.pools_again:
+        # the early try's pools were cut short by its deadline (fuzz seed 15000580: the step's
+        # encoding took longer than its 0.15 s, so no input met the assumption s0 == 199.999999999,
+        # and a witness the runs find in 0.6 s was never found): built again once, in place
+        search.pools_again = True
+        search.pools.refill(simulate.input_pools(search.model, search.prop.body, t0 + seconds * 0.3))
     if search.falsifier is None:
         search.falsifier = simulate.Falsifier(search.model, search.prop.body, search.prop.kind,
                                               SIM_DEPTH * search.options.depth, search.pools,

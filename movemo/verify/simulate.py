@@ -45,6 +45,16 @@ class Pools:
 
     values: dict[str, list[Fraction]]
     vectors: list[dict[str, Fraction]] = field(default_factory=list)
+    #: every solver question was asked (False: the deadline cut them short, and a later,
+    #: longer try may build them again: :meth:`refill`)
+    complete: bool = False
+
+    def refill(self, other: Pools) -> None:
+        """Take ``other``'s candidates in place (a :class:`Falsifier`'s runs read this object)."""
+        self.values.clear()
+        self.values.update(other.values)
+        self.vectors[:] = other.vectors
+        self.complete = other.complete
 
 
 def _model_exprs(model: Model) -> list[Expr]:
@@ -110,9 +120,13 @@ def input_pools(model: Model, body: Expr, deadline: float) -> Pools:
     s.add(*enc.well_formed(pre), *st.constraints, *st.environment)
     bounds = {el.key: (el.lo, el.hi) for el in model.signal_elements}
 
+    cut = False
+
     def ask(term) -> z3.ModelRef | None:
+        nonlocal cut
         left = deadline - time.monotonic()
         if left <= 0:
+            cut = True
             return None
         s.set("timeout", max(1, int(min(ATOM_TIMEOUT, left) * 1000)))
         try:
@@ -136,8 +150,11 @@ def input_pools(model: Model, body: Expr, deadline: float) -> Pools:
             pools.vectors.append(vector(m))
     for atom in _atoms([body] + _model_exprs(model)):
         keys = reads(atom).all_signals
-        if not keys or time.monotonic() >= deadline:
+        if not keys:
             continue
+        if time.monotonic() >= deadline:
+            cut = True
+            break
         meet = enc.holds(Binary("==", atom.left, atom.right, ty=BOOL), st)
         s.add(enc.take_side_facts())
         m = ask(meet)
@@ -146,6 +163,7 @@ def input_pools(model: Model, body: Expr, deadline: float) -> Pools:
         for k in keys:
             v = _short(value_of(m.eval(st.sig[k], model_completion=True)))
             values[k].extend(c for c in _near(v, *bounds[k]) if c not in values[k])
+    pools.complete = not cut
     return pools
 
 
