@@ -446,6 +446,17 @@ def _check_bracket(model, prop, r, bracket, options: FuzzOptions, seed: int, tim
 
 
 # ---------------------------------------------------------------- the command line
+def expected_exit(doc: dict) -> int:
+    """The exit status SPEC 6 gives ``movemo verify --json``'s document: 2 for a sanity
+    error or a query's model error (a division by zero it ran into), else 1 for a failed
+    query, 3 for an unknown one, 0."""
+    results = doc.get("results", [])
+    if any(f.get("severity") == "error" for f in doc.get("sanity", [])) or any(r.get("model_error") for r in results):
+        return 2
+    verdicts = [r["verdict"] for r in results]
+    return 1 if any(v in ("violated", "unreachable") for v in verdicts) else 3 if "unknown" in verdicts else 0
+
+
 def _cli_check(spec: ModelSpec, options: FuzzOptions, tag: str, results, model, props) -> tuple[tuple, tuple]:
     """``movemo verify --json`` in a subprocess: exit status, JSON, no traceback, no
     verdict that contradicts the library's, and every trace in the JSON replays."""
@@ -481,9 +492,7 @@ def _cli_check(spec: ModelSpec, options: FuzzOptions, tag: str, results, model, 
         problems.append(f"exit 2 without a file:line:col message: {p.stderr.strip()[:200]}")
     if doc is not None:
         verdicts = [r["verdict"] for r in doc.get("results", [])]
-        errs = [f for f in doc.get("sanity", []) if f.get("severity") == "error"]
-        want = 2 if errs else 1 if any(v in ("violated", "unreachable") for v in verdicts) else \
-            3 if "unknown" in verdicts else 0
+        want = expected_exit(doc)
         if want != p.returncode:
             problems.append(f"exit status {p.returncode}, but the JSON says {want}")
         if results is not None:
