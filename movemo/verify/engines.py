@@ -155,6 +155,8 @@ class _Search:
     full_budget: Budget = None    # type: ignore[assignment]  # ``budget`` plus the simulation's reserve
     pools: Any = None             # the simulation's inputs (built on first use)
     pools_again: bool = False     # built again after a deadline cut them short (see _simulate)
+    shooter: Any = None           # runs whose next step is solved (movemo.verify.shoot; built on first use)
+    found: Any = None             # a violation found while k = 0 was hard (see _falsify_hard)
     falsifier: Any = None         # the simulation's runs, resumed by every try (built on first use)
     sim_runs: int = 0             # the simulation's tries after the solvers started (see _bmc_next)
     sim_seeds: int = 0            # every try (one search, resumed: see _simulate)
@@ -517,14 +519,15 @@ KIND0_SHARE = 0.5  # of the time left that k = 0's second round may take (it use
 #                    leaving BMC nothing on false properties whose induction check is hard)
 
 
-def _kind0(search: _Search, early: bool = False) -> bool | None:
+def _kind0(search: _Search, early: bool = False, on_hard: Any = None) -> bool | None:
     """k-induction with k = 0 on the shared base (most true properties end here).
 
     Every seed first gets a short try (NOTES: the same query took 0.1 s on one seed
     and timed out on another), then, in a second round, a share of the time left as
     before. A timeout moves on to the next try; a solver that gives up for another
     reason (nonlinear) is not retried. ``early``: one short try on the first seed only,
-    and None (instead of False) where it decided nothing.
+    and None (instead of False) where it decided nothing. ``on_hard``: called once, after
+    the first try that decided nothing; True (a violation found) ends k = 0 (False).
     """
     short = min(SHORT_TRY, search.budget.left() / (2 * SEEDS))
     tries = [(0, short)] if early else [(i, short) for i in range(SEEDS)] + [(i, None) for i in range(SEEDS)]
@@ -555,9 +558,31 @@ def _kind0(search: _Search, early: bool = False) -> bool | None:
         if early:
             return None
         search.unknown_reason = _reason(base.solver)
+        if on_hard is not None:
+            hard, on_hard = on_hard, None
+            if hard():
+                return False
         if search.unknown_reason != "timeout" or search.budget.left() <= 0:
             return False
     return False
+
+
+HARD_TRY = 0.5  # [s] at most, for the runs (and their solved next steps) where k = 0 is hard
+
+
+def _falsify_hard(search: _Search) -> bool:
+    """``A[]`` whose k = 0 check decided nothing in its short try: the runs of the
+    simulation and their solved next steps (:mod:`movemo.verify.shoot`) first, for a
+    moment. Fuzz seed 15000213: ``A[] !A2.l0`` is violated at step 2, and k = 0's five
+    tries (1 s each, each run 1.3 to 8 s past it) took 19.5 s of the 20. A violation found
+    is kept in ``search.found`` (replayed like every trace)."""
+    seconds = min(HARD_TRY, search.budget.left() / 4)
+    found = _simulate(search, seconds, early=True)
+    if found is None and not search.float64:
+        inputs = _shoot(search, seconds)
+        found = _trace_result(search, inputs, "simulation") if inputs is not None else None
+    search.found = found
+    return found is not None
 
 
 class _BMC:
@@ -1042,11 +1067,48 @@ def _simulate(search: _Search, seconds: float, early: bool = False,
     search.sim_seeds += 1
     if not early:
         search.sim_runs += 1
-    inputs = search.falsifier.run(seconds - (time.monotonic() - t0), SIM_FINAL_LONG if final else None)
+    shoot = 0.0 if early or search.float64 else SHOOT_SHARE * seconds
+    inputs = search.falsifier.run(seconds - shoot - (time.monotonic() - t0), SIM_FINAL_LONG if final else None)
+    if inputs is None and shoot > 0:
+        inputs = _shoot(search, min(shoot, search.full_budget.left()))
     search.details["simulation"] = search.details.get("simulation", 0.0) + (time.monotonic() - t0)
     if inputs is None:
         return None
     return _trace_result(search, inputs, "simulation")
+
+
+SHOOT_SHARE = 0.3  # of each simulation try after the early one, and of each BMC depth that took more than ...
+SHOOT_AFTER_STEP = 0.2  # [s] ...: runs whose next step is solved (movemo.verify.shoot)
+
+
+def _shoot(search: _Search, seconds: float) -> list[dict] | None:
+    """Inputs of a run of the simulation whose last step, solved by Z3 from the run's
+    concrete state, meets the goal in the exact reference semantics
+    (:mod:`movemo.verify.shoot`); None if none was found in ``seconds``."""
+    from movemo.verify import shoot, simulate
+
+    if seconds <= 0.05 or search.float64:
+        return None
+    t_end = time.monotonic() + seconds
+    if search.pools is None:
+        search.pools = simulate.input_pools(search.model, search.prop.body, time.monotonic() + seconds * 0.3)
+    if search.shooter is None:
+        search.shooter = shoot.Shooter(search, search.pools, SIM_DEPTH * search.options.depth,
+                                       seed=search.options.seed + 2)
+    model, prop = search.model, search.prop
+    while time.monotonic() < t_end:
+        inputs = search.shooter.run(t_end - time.monotonic(), search.bmc_depth_done)
+        if inputs is None:
+            return None
+        try:
+            inputs = witness.complete_inputs(model, inputs)
+            r = witness.replay(model, prop.body, prop.kind, inputs)
+        except (ArithmeticError, ValueError, z3.Z3Exception):
+            continue
+        if r.ok and not r.undecided:
+            search.details["shot"] = len(inputs)
+            return inputs
+    return None
 
 
 SIM_FINAL_LONG = 0.5   # the long runs' share (at least) of the last try before ``unknown``
@@ -1095,7 +1157,14 @@ def _bmc_next(search: _Search, bmc: _BMC, use_sim: bool) -> QueryResult | None:
             return found
         first = False
     capped = first and search.budget.left() > SIM_STALL
+    t0 = time.monotonic()
     found = bmc.step(search.budget.capped(SIM_STALL) if capped else None)
+    if found is None and not bmc.stalled and use_sim:  # the deep states' next steps get a share of BMC's time
+        took = time.monotonic() - t0
+        if took > SHOOT_AFTER_STEP:
+            inputs = _shoot(search, min(SHOOT_SHARE * took, search.budget.left() / 4))
+            if inputs is not None:
+                return _trace_result(search, inputs, "simulation")
     if found is not None or not bmc.stalled:
         return found
     if capped:
@@ -1307,8 +1376,11 @@ def _check_property(model: Model, prop: Property, options: VerifyOptions, lemmas
         found = _simulate_early(search) if use_sim else None
         if found is not None:
             return found
-    if use_kind and not kind0_done and _kind0(search):
+    hard = (lambda: _falsify_hard(search)) if use_sim and prop.kind == "A[]" else None
+    if use_kind and not kind0_done and _kind0(search, on_hard=hard):
         return _proved(search, "k-induction")
+    if search.found is not None:
+        return search.found
     if use_kind and _kind0_grid(search):
         return _proved(search, "k-induction")
     if use_kind and _kind0_environment(search):
