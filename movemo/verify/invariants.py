@@ -575,8 +575,13 @@ def _all_candidates(model: Model, t_end: float | None = None) -> list[Candidate]
     # guards read the clocks after this step's advance
     ahead = {k: ((_add(v[0], model.dt), _add(v[1], model.dt)) if k in model.clocks else v) for k, v in env.items()}
     for a in model.automata:
-        for unentered in _unentered(model, ahead, a):
-            out.append(Candidate("locfact", f"{a.name}.{unentered} => false", automaton=a.name, location=unentered,
+        unentered = _unentered(model, ahead, a)
+        # every other location too: one that only a state of its own or another automaton's
+        # unentered location could enter (an edge the intervals cannot rule out) is
+        # unentered jointly with those (fuzz seed 21000061: A3 leaves its initial location
+        # only where n1 > -1, and n1 changes only on A3's other edges)
+        for name in unentered + [n for n in a.location_names if n != a.initial and n not in unentered]:
+            out.append(Candidate("locfact", f"{a.name}.{name} => false", automaton=a.name, location=name,
                                  atom=BoolLit(False, ty=BOOL)))
     for name, (lo, hi) in env.items():
         if lo is not None:
@@ -600,9 +605,11 @@ def _all_candidates(model: Model, t_end: float | None = None) -> list[Candidate]
     for name, (lo, hi) in env.items():
         # a variable that only grows (or only shrinks) from its initial value: the intervals
         # lose that bound to an update they cannot bound (``1 / s`` under a guard ``s >= 1/3``)
-        if name in init and lo is None:
+        # (and one whose updates run only in locations never entered: bounded by them, the
+        # intervals are wider than its initial value)
+        if name in init and (lo is None or lo < init[name]):
             out.append(Candidate("interval", f"{name} >= {init[name]}", name=name, lo=init[name]))
-        if name in init and hi is None:
+        if name in init and (hi is None or hi > init[name]):
             out.append(Candidate("interval", f"{name} <= {init[name]}", name=name, hi=init[name]))
     for a in model.automata:
         _check_time(t_end)

@@ -267,7 +267,7 @@ def test_short_witness_is_found_before_k_induction(monkeypatch):
     lemmas = Lemmas(tuple(candidates(m)), houdini(m))
     calls = []
     real = engines._kind0
-    monkeypatch.setattr(engines, "_kind0", lambda s: calls.append(s.prop.text) or real(s))
+    monkeypatch.setattr(engines, "_kind0", lambda s, **kw: calls.append(s.prop.text) or real(s, **kw))
     r = check_property(m, parse_property("E<> reward == -1", m), VerifyOptions(timeout=10), lemmas, Budget(10))
     assert r.verdict == Verdict.REACHABLE and r.engine == "bmc" and len(r.trace.steps) == 1
     assert calls == []

@@ -150,7 +150,9 @@ automata:
 def test_a_location_entered_through_a_clock_guard_is_not_unentered():
     # c is 0 after every step but 0.1 where the guards read it: A.b is entered at step 1
     model = loads_model(RESET, "m.yaml")
-    assert not [c.text for c in candidates(model) if c.text.endswith("=> false")]
+    # (every location but the initial one is a candidate; Houdini must not keep A.b's)
+    cands = candidates(model)
+    assert not [cands[i].text for i in houdini(model) if cands[i].text.endswith("=> false")]
     assert ask(model, "A[] reward >= 0").verdict is Verdict.VIOLATED
 
 
