@@ -890,6 +890,11 @@ def check_known_steps(model: Model, kernel: CKernel) -> None:
         except SignalViolation:
             continue  # the scalar path refused these rows (monitor unchanged): next ones
         except (ZeroDivisionError, ValueError, FloatingPointError) as e:
+            if _undefined_assumption(ref, rows):
+                # an ``assume`` undefined on these rows: the scalar path raises in its check,
+                # which the numpy path and the kernel make with IEEE values (1/0 = inf); no
+                # state changed on either (fuzz seed 17000250: every row divides by zero there)
+                continue
             try:
                 ker.step(rows)
             except (type(e), SignalViolation):  # (an undefined ``assume``: the kernel calls it violated)
@@ -909,6 +914,19 @@ def check_known_steps(model: Model, kernel: CKernel) -> None:
         if not same:
             raise CCompileError(f"{kernel.path}: rewards, locations, variables or clocks differ from the scalar path "
                                 f"on known rows (kernel {got.tolist()}, scalar {want.tolist()})")
+
+
+def _undefined_assumption(ref: Monitor, rows: np.ndarray) -> bool:
+    """Whether the scalar path's check (ranges and ``assume``) raises on one of ``rows``."""
+    backend = ref._backend
+    if not isinstance(backend, _ScalarBackend):
+        return False
+    for ok, s in zip(backend.oks, rows.tolist()):
+        try:
+            ok(s)
+        except (ZeroDivisionError, ValueError, FloatingPointError):
+            return True
+    return False
 
 
 def _same_values(model: Model, a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray]) -> bool:
