@@ -274,7 +274,8 @@ def draw_plot(data: dict, path: str | Path, title: str = "") -> Path:
                              gridspec_kw={"height_ratios": heights})
     t = data["time"]
     dt = (t[1] - t[0]) if len(t) > 1 else ((t[0] if t else 0.0) or 1.0)  # no step: undefined at step 1
-    hit_t = None if data["hit_step"] is None else t[data["k"].index(data["hit_step"])]
+    # (a hit at a step the plot has no column of: the reals' hit where float64 is undefined)
+    hit_t = t[data["k"].index(data["hit_step"])] if data["hit_step"] in data["k"] else None
     for ax, name in zip(axes, names):
         _signal_panel(ax, data, name, t)
     _location_bands(axes[len(names)], data, autos, t, dt)

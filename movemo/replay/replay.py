@@ -287,6 +287,7 @@ def replay_trace(doc: TraceDoc, model: Model, query: str | None = None,
     monitor.reset()
     steps, prev_float, inputs, error, exact_rewards = [], None, [], None, []
     query_error = False
+    reals_hit = None  # the step float64 is undefined at, where the reals (defined there) show the hit
     for ts in doc.steps:
         flat = float_signals(ts, model)
         inputs.append(exact_signals(ts, model))
@@ -303,9 +304,11 @@ def replay_trace(doc: TraceDoc, model: Model, query: str | None = None,
         except QueryUndefined as e:
             why = f"the query is undefined ({e}) in float64 (defined over the reals)"
             error, query_error = (ts.k, f"{_query_place(prop, doc)}: {why} at step {ts.k}"), True
+            reals_hit = ts.k if is_hit(prop, ve) else None
             break
         except UNDEFINED as e:  # float64 only: rounding made a divisor 0 (the reals are defined)
             error = _located_error(model, doc, inputs, ts, e, " in float64 (defined over the reals)")
+            reals_hit = ts.k if is_hit(prop, ve) else None
             break
         try:
             mon_locs, mon_rewards = monitor.step(flat)
@@ -332,6 +335,11 @@ def replay_trace(doc: TraceDoc, model: Model, query: str | None = None,
     text = f"the {'query' if query_error else 'model'} is undefined at step {k} of the trace: {message}"
     if steps and prop.text != NO_QUERY:
         text += f"; the query on steps 1..{k - 1}: {result.message}"
+    if result.exact_hit is None and reals_hit is not None:
+        # (fuzz seed 17000354: A[] false, violated at step 1 over the reals, where float64
+        # rounds a constant so that the other branch of an ite divides by zero)
+        text += f"; over the reals, defined there, the {hit_meaning(prop.kind)} holds at step {reals_hit}"
+        result = dataclasses.replace(result, exact_hit=reals_hit)
     return dataclasses.replace(result, status=Status.MODEL_ERROR, model_error=message, error_step=k,
                                error_in="query" if query_error else "model",
                                message=text)
