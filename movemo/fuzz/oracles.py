@@ -33,6 +33,8 @@ from typing import Any
 from movemo.lang.expr import TRANSCENDENTAL, Call, Num, iter_nodes
 from movemo.lang.model import Model
 from movemo.semantics import ExactOps, Interpreter
+from movemo.trace import _fits as exact_fits
+from movemo.trace import json_number
 
 __all__ = ["Run", "SearchResult", "input_plan", "search", "random_runs", "check_trace_json",
            "monitor_mismatches", "uppaal_mismatches", "replay_problems", "uses_transcendental"]
@@ -366,7 +368,9 @@ def check_trace_json(model: Model, prop, result_json: dict) -> list[str]:
                     same = bool(v) == bool(g)
                 elif g is None:
                     same = False
-                elif loose:
+                elif v is None:  # the trace's null: a value too large to write (movemo.trace.json_number)
+                    same = json_number(Fraction(g)) is None
+                elif loose or not exact_fits(Fraction(g)):  # (too long to write exactly: its integer part)
                     a, b = Fraction(v), Fraction(g)
                     same = abs(a - b) <= Fraction(1, 10 ** 9) * (1 + abs(b))
                 else:
