@@ -433,6 +433,20 @@ def _defined(st) -> list:
     return [z3.Not(d.condition) for d in st.divisions if d.undefined]
 
 
+def _add_defined_goal_step(search: _Search, solver, enc: Encoder, st) -> tuple[Any, list]:
+    """Add step ``st`` (its constraints, environment, the model defined on it) and the
+    side facts of the query on its post-state to ``solver``; ``(invariant term, facts
+    that the query's own operations are defined there)`` (the caller adds those where it
+    wants them: a witness must be defined, the later steps need not keep them)."""
+    solver.add(st.constraints)
+    solver.add(st.environment)
+    solver.add(_defined(st))
+    before = len(st.divisions)
+    inv, side = search.inv(enc, st)
+    solver.add(side)
+    return inv, [z3.Not(d.condition) for d in st.divisions[before:] if d.undefined]
+
+
 KIND0_DEFINED_TRY = 2.0  # [s] at most, for k = 0 over the defined steps (see _kind0_defined)
 
 
@@ -925,14 +939,9 @@ def _value_cone_witness(search: _Search) -> QueryResult | None:
             st = enc.step(u.states[-1], k, rewards=False)
             u.steps.append(st)
             u.states.append(st.post)
-            solver.add(st.constraints)
-            solver.add(st.environment)
-            solver.add([z3.Not(d.condition) for d in st.divisions if d.undefined])
-            before = len(st.divisions)
-            inv, side = search.inv(enc, st)
-            solver.add(side)
+            inv, query_defined = _add_defined_goal_step(search, solver, enc, st)
             solver.push()
-            solver.add([z3.Not(d.condition) for d in st.divisions[before:] if d.undefined])
+            solver.add(query_defined)
             res = _check(solver, budget, z3.Not(inv))
             if res == z3.sat:
                 m = _rational_model(solver, u.steps, solver.model(), z3.Not(inv), budget) or solver.model()

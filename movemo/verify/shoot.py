@@ -44,7 +44,6 @@ class Shooter:
         from movemo.verify import simulate
 
         self.search = search
-        self.enc = search.encoder(search.enc.cone, tag="shoot")
         self._runs = simulate._runs(search.model, pools, max_depth, float("inf"), random.Random(seed), ends=True)
         self._rng = random.Random(seed + 1)
         self._seen: set = set()
@@ -77,9 +76,9 @@ class Shooter:
         finally:
             self.seconds += time.monotonic() - t0
 
-    def _state(self, it) -> StateVars | None:
-        """The interpreter's state as Z3 constants of this encoder's cone."""
-        enc = self.enc
+    @staticmethod
+    def _state(enc, it) -> StateVars | None:
+        """The interpreter's state as Z3 constants of ``enc``'s cone."""
         try:
             locs = {a.name: z3.IntVal(enc.loc_index[a.name][it.locations[a.name]]) for a in enc.automata}
             vars_: dict[str, Any] = {}
@@ -96,27 +95,22 @@ class Shooter:
 
     def _solve(self, it, seconds: float) -> dict | None:
         """Inputs of the cone for the step after ``it``'s state that meet the goal, or None."""
-        from movemo.verify.engines import Budget, _check, _rational_model
+        from movemo.verify.engines import Budget, _add_defined_goal_step, _check, _rational_model
 
         if seconds <= 0.01:
-            return None
-        pre = self._state(it)
-        if pre is None:
             return None
         search = self.search
         # a fresh encoder per state: its caches (a transcendental's symbol by its argument)
         # hold facts added to an earlier step's solver only
-        enc = self.enc = search.encoder(search.enc.cone, tag="shoot")
+        enc = search.encoder(search.enc.cone, tag="shoot")
+        pre = self._state(enc, it)
+        if pre is None:
+            return None
         budget = Budget(seconds)
         st = enc.step(pre, it.k + 1)
         solver = search.solver()
-        solver.add(st.constraints)
-        solver.add(st.environment)
-        solver.add([z3.Not(d.condition) for d in st.divisions if d.undefined])
-        before = len(st.divisions)
-        inv, side = search.inv(enc, st)
-        solver.add(side)
-        solver.add([z3.Not(d.condition) for d in st.divisions[before:] if d.undefined])
+        inv, query_defined = _add_defined_goal_step(search, solver, enc, st)
+        solver.add(query_defined)
         goal = z3.Not(inv)
         self.checks += 1
         try:
